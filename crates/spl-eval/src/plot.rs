@@ -94,8 +94,9 @@ pub struct Rendered {
     pub svg: String,
 }
 
-/// Colours for methods, in order (colour-blind-safe Okabe–Ito, then more).
-const COLOURS: [RGBColor; 8] = [
+/// Colours for methods, in order: Okabe–Ito (colour-blind-safe), then
+/// Paul Tol's muted scheme, so up to 16 series get distinct colours.
+const COLOURS: [RGBColor; 16] = [
     RGBColor(213, 94, 0),
     RGBColor(0, 114, 178),
     RGBColor(0, 158, 115),
@@ -104,10 +105,28 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(86, 180, 233),
     RGBColor(0, 0, 0),
     RGBColor(240, 228, 66),
+    RGBColor(51, 34, 136),
+    RGBColor(136, 204, 238),
+    RGBColor(68, 170, 153),
+    RGBColor(17, 119, 51),
+    RGBColor(153, 153, 51),
+    RGBColor(204, 102, 119),
+    RGBColor(136, 34, 85),
+    RGBColor(170, 68, 153),
 ];
 
 fn colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
+}
+
+/// Line width of series `i`: series past the palette's length are drawn
+/// thinner, so a repeated colour is still told apart.
+fn stroke(i: usize) -> u32 {
+    if (i / COLOURS.len()) % 2 == 0 {
+        3
+    } else {
+        1
+    }
 }
 
 /// A line chart: named series of (x, y) points.
@@ -195,13 +214,13 @@ fn draw_line_chart<DB: DrawingBackend>(
         .draw()
         .map_err(draw_err)?;
     for (i, (name, pts)) in c.series.iter().enumerate() {
-        let col = colour(i);
+        let (col, w) = (colour(i), stroke(i));
         let pts: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (tx(x), y)).collect();
         chart
-            .draw_series(LineSeries::new(pts.clone(), col.stroke_width(3)))
+            .draw_series(LineSeries::new(pts.clone(), col.stroke_width(w)))
             .map_err(draw_err)?
             .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(3)));
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(w)));
         if c.markers {
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, col.filled())))
@@ -427,6 +446,27 @@ pub fn auc_vs_tw_chart(points: &[Point], caption: Vec<String>) -> LineChart {
         title: "AUC vs temporal window (TW)".into(),
         caption,
         x_label: "TW (frames)".into(),
+        y_label: "AUC".into(),
+        x_range: x_extent(points, false),
+        y_range: (0.0, 1.02),
+        log_x: false,
+        markers: true,
+        series: point_series(points),
+    }
+}
+
+/// AUC against the level of a query perturbation (position noise, drift,
+/// speed ratio) from `(method, level, AUC)` points.
+pub fn auc_vs_level_chart(
+    points: &[Point],
+    title: &str,
+    x_label: &str,
+    caption: Vec<String>,
+) -> LineChart {
+    LineChart {
+        title: title.into(),
+        caption,
+        x_label: x_label.into(),
         y_label: "AUC".into(),
         x_range: x_extent(points, false),
         y_range: (0.0, 1.02),

@@ -293,6 +293,46 @@ fn tables_and_point_figures_and_strip() {
 }
 
 #[test]
+fn plot_sweep_names_its_x_column_and_refuses_a_wrong_header() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(
+        d.path().join("noise.csv"),
+        "method,noise,auc\nSPL,0,1\nSPL,2,0.4\nDD,0,0.9\nDD,2,0.9\n",
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "plot-sweep",
+            "noise.csv",
+            "--x-column",
+            "noise",
+            "--stem",
+            "auc_vs_noise",
+            "--out",
+            "f",
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(d.path().join("f/auc_vs_noise.png").is_file());
+    assert!(d.path().join("f/auc_vs_noise.svg").is_file());
+    // The header must name the X column asked for.
+    let o = run(
+        &[
+            "plot-sweep",
+            "noise.csv",
+            "--x-column",
+            "speed",
+            "--out",
+            "g",
+        ],
+        d.path(),
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("method,speed,auc"), "{}", stderr(&o));
+}
+
+#[test]
 fn help_explains_inputs_and_ground_truth() {
     let o = bin().args(["evaluate", "--help"]).output().unwrap();
     let h = String::from_utf8_lossy(&o.stdout);

@@ -42,6 +42,36 @@ enum Cmd {
     PlotTw(PointsArgs),
     /// Plot AUC against deployment latency (paper Fig. 1) from a CSV `method,latency_s,auc`.
     PlotLatency(PointsArgs),
+    /// Plot AUC against the level of a query perturbation from a CSV `method,X,auc`, where X is
+    /// `--x-column` (e.g. `noise`, `drift`, `speed`); writes STEM.png and STEM.svg into --out.
+    ///
+    /// Example: spl-eval plot-sweep sweep-noise-tol2.csv --x-column noise
+    ///   --x-label "position noise σ (mean steps)" --title "D-L→N-R, tolerance 2"
+    ///   --stem auc_vs_noise_tol2 --out results/figures
+    PlotSweep(SweepArgs),
+}
+
+#[derive(Args, Debug)]
+struct SweepArgs {
+    /// CSV of points with header `method,X,auc` (X = --x-column; AUC as a fraction).
+    points: PathBuf,
+    /// Name of the CSV's second column.
+    #[arg(long, default_value = "level")]
+    x_column: String,
+    /// Axis label for X (units included).
+    #[arg(long)]
+    x_label: Option<String>,
+    /// Figure title.
+    #[arg(long, default_value = "AUC vs query perturbation")]
+    title: String,
+    /// File stem of the figure.
+    #[arg(long, default_value = "auc_vs_perturbation")]
+    stem: String,
+    /// A caption line under the figure (data, weights, settings). Repeatable.
+    #[arg(long = "caption")]
+    captions: Vec<String>,
+    #[command(flatten)]
+    common: CommonArgs,
 }
 
 #[derive(Args, Debug)]
@@ -541,12 +571,15 @@ fn tables_cmd(a: &TablesArgs) -> Result<()> {
     Ok(())
 }
 
-fn points_cmd(a: &PointsArgs, latency: bool) -> Result<()> {
-    let x = if latency { "latency_s" } else { "tw" };
-    let points =
-        io::read_points(&a.points, x).with_context(|| format!("reading {}", a.points.display()))?;
-    let input = InputFile::hash("", "points", &a.points)?;
-    let mut caption = a.captions.clone();
+/// Reads a points CSV and the caption lines that name it and this tool.
+fn points_and_caption(
+    path: &Path,
+    x: &str,
+    captions: &[String],
+) -> Result<(Vec<io::Point>, Vec<String>)> {
+    let points = io::read_points(path, x).with_context(|| format!("reading {}", path.display()))?;
+    let input = InputFile::hash("", "points", path)?;
+    let mut caption = captions.to_vec();
     caption.push(format!(
         "points: {} sha256:{}",
         input.path,
@@ -557,6 +590,26 @@ fn points_cmd(a: &PointsArgs, latency: bool) -> Result<()> {
         env!("CARGO_PKG_VERSION"),
         report::Provenance::new(vec![], vec![], Experiment::default()).git_commit
     ));
+    Ok((points, caption))
+}
+
+/// Renders one chart as STEM.png / STEM.svg into `common.out`.
+fn write_chart(common: &CommonArgs, stem: &str, chart: &plot::LineChart) -> Result<()> {
+    let out = &common.out;
+    let r = plot::render(chart, &out.join(stem))?;
+    let mut files = Outputs::default();
+    let mut names = Vec::new();
+    add_figure(&mut files, &mut names, out, stem, r);
+    files.write(common.force)?;
+    for p in files.paths() {
+        println!("{}", p.display());
+    }
+    Ok(())
+}
+
+fn points_cmd(a: &PointsArgs, latency: bool) -> Result<()> {
+    let x = if latency { "latency_s" } else { "tw" };
+    let (points, caption) = points_and_caption(&a.points, x, &a.captions)?;
     plot::load_font(a.common.font.as_deref())?;
     let (stem, chart) = if latency {
         (
@@ -566,16 +619,18 @@ fn points_cmd(a: &PointsArgs, latency: bool) -> Result<()> {
     } else {
         ("auc_vs_tw", plot::auc_vs_tw_chart(&points, caption))
     };
-    let out = &a.common.out;
-    let r = plot::render(&chart, &out.join(stem))?;
-    let mut files = Outputs::default();
-    let mut names = Vec::new();
-    add_figure(&mut files, &mut names, out, stem, r);
-    files.write(a.common.force)?;
-    for p in files.paths() {
-        println!("{}", p.display());
+    write_chart(&a.common, stem, &chart)
+}
+
+fn sweep_cmd(a: &SweepArgs) -> Result<()> {
+    if a.stem.is_empty() || a.stem.contains('/') {
+        bail!("--stem {:?}: expected a file stem without '/'", a.stem);
     }
-    Ok(())
+    let (points, caption) = points_and_caption(&a.points, &a.x_column, &a.captions)?;
+    plot::load_font(a.common.font.as_deref())?;
+    let x_label = a.x_label.clone().unwrap_or_else(|| a.x_column.clone());
+    let chart = plot::auc_vs_level_chart(&points, &a.title, &x_label, caption);
+    write_chart(&a.common, &a.stem, &chart)
 }
 
 fn main() {
@@ -585,6 +640,7 @@ fn main() {
         Cmd::Tables(a) => tables_cmd(a),
         Cmd::PlotTw(a) => points_cmd(a, false),
         Cmd::PlotLatency(a) => points_cmd(a, true),
+        Cmd::PlotSweep(a) => sweep_cmd(a),
     };
     if let Err(e) = r {
         eprintln!("error: {e:#}");
