@@ -18,6 +18,7 @@ pub mod plan;
 pub mod report;
 pub mod run;
 pub mod stage;
+pub mod sweep;
 
 /// UTC date-time `YYYY-MM-DDTHH:MM:SSZ` of a Unix time (civil-from-days).
 pub fn utc(unix: u64) -> String {

@@ -105,6 +105,10 @@ struct ReproduceArgs {
     /// Skip the Table VI timing.
     #[arg(long)]
     skip_timing: bool,
+    /// Skip the query-perturbation sweeps (position noise, drift, speed changes) and the
+    /// robustness-trained SPL models they compare.
+    #[arg(long)]
+    skip_sweeps: bool,
     /// Print the plan (stages, cached or not, skipped experiments) and stop.
     #[arg(long)]
     dry_run: bool,
@@ -156,6 +160,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         gardens_point: !a.skip_gardens_point,
         nordland: !a.skip_nordland,
         timing: !a.skip_timing,
+        sweeps: !a.skip_sweeps,
     };
     if s.tw < 2 {
         anyhow::bail!("--tw {} must be at least 2", s.tw);

@@ -42,6 +42,8 @@ pub struct Settings {
     pub nordland: bool,
     /// Table VI timing.
     pub timing: bool,
+    /// Query-perturbation sweeps (noise, drift, speed) and the robustness-trained SPL models.
+    pub sweeps: bool,
 }
 
 /// What a stage does.
@@ -56,6 +58,12 @@ pub enum Action {
     },
     /// `spl-train`.
     Train {
+        descriptors: PathBuf,
+        positions: PathBuf,
+        args: Vec<String>,
+    },
+    /// `spl-perturb` on a query traversal (descriptors and positions).
+    Perturb {
         descriptors: PathBuf,
         positions: PathBuf,
         args: Vec<String>,
@@ -159,6 +167,8 @@ pub struct Plan {
     pub timing: Vec<Stage>,
     /// Skipped experiments.
     pub skipped: Vec<Skipped>,
+    /// Query-perturbation sweeps.
+    pub sweeps: Vec<crate::sweep::Sweep>,
     /// Weights id, sha256 and whether they are the paper's.
     pub weights: WeightsInfo,
     /// Data provenance lines.
@@ -251,11 +261,14 @@ struct Inputs {
     positions_sha: String,
 }
 
+/// Loads a traversal and writes its positions for the tools; with a
+/// projection, GPS degrees become local metres (`-positions-m.csv`).
 fn inputs(
     ws: &Workspace,
     dataset: &str,
     traversal: &str,
     opts: &spl_data::LoadOptions,
+    projection: Option<&spl_data::LocalProjection>,
 ) -> Result<Inputs> {
     let t = spl_data::load(dataset, traversal, opts)
         .with_context(|| format!("loading {dataset}/{traversal}"))?;
@@ -263,10 +276,18 @@ fn inputs(
         .positions
         .as_ref()
         .with_context(|| format!("{dataset}/{traversal} has no positions"))?;
+    let (pos, suffix) = match projection {
+        Some(p) => (
+            pos.to_metres(p)
+                .with_context(|| format!("{dataset}/{traversal}: positions to metres"))?,
+            "-m",
+        ),
+        None => (pos.clone(), ""),
+    };
     let path = ws
         .cache
         .join("inputs")
-        .join(format!("{dataset}-{traversal}-positions.csv"));
+        .join(format!("{dataset}-{traversal}-positions{suffix}.csv"));
     write_positions(&path, &pos.data)?;
     let image_dir = t
         .images
@@ -311,6 +332,16 @@ const MODELS: [(&str, &str, &str); 4] = [
     ("SPL-positions-only", "spl", "positions"),
 ];
 
+/// The robustness-trained SPL models (issue 7), trained on Gardens Point
+/// day_left for the sweeps: label and the `spl-train` options.
+const ROBUST_GP: [(&str, &[&str]); 2] = [
+    (
+        "SPL-noise-aug",
+        &["--augment-noise", "2", "--augment-unit", "steps"],
+    ),
+    ("SPL-speed-aug", &["--augment-speed", "0.5,2"]),
+];
+
 /// Builds the plan. With `dry`, missing tools do not stop planning.
 pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
     let mut plan = Plan::default();
@@ -319,6 +350,16 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
     let t_loc = tool_sha(ws, "spl-localize", dry)?;
     let t_match = tool_sha(ws, "spl-match", dry)?;
     let t_eval = tool_sha(ws, "spl-eval", dry)?;
+    let sweep_tools = crate::sweep::Tools {
+        perturb: if s.sweeps {
+            tool_sha(ws, "spl-perturb", dry)?
+        } else {
+            String::new()
+        },
+        localize: t_loc.clone(),
+        matcher: t_match.clone(),
+        eval: t_eval.clone(),
+    };
     let threads = s.threads_per_job;
     let opts = spl_data::LoadOptions::default();
 
@@ -335,7 +376,7 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
         ));
         let mut ext = std::collections::BTreeMap::new();
         for t in ["day_left", "day_right", "night_right"] {
-            let inp = inputs(ws, gp, t, &opts)?;
+            let inp = inputs(ws, gp, t, &opts, None)?;
             let st = ws.stage(
                 &format!("extract-gp-{t}"),
                 json!({"tool": t_extract, "weights": w.sha256, "manifest": ws.file_sha(&s.weights)?,
@@ -391,7 +432,35 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                     phase: 2,
                     cost,
                 });
-                models.insert((r, label), st);
+                models.insert((r, label.to_string()), st);
+            }
+            if s.sweeps && r == "day_left" {
+                for (label, aug) in ROBUST_GP {
+                    let mut args = vec![
+                        "--tw".to_string(),
+                        s.tw.to_string(),
+                        "--epochs".into(),
+                        s.gp_epochs.to_string(),
+                        "--seed".into(),
+                        "0".into(),
+                    ];
+                    args.extend(aug.iter().map(|a| a.to_string()));
+                    let st = ws.stage(
+                        &format!("train-gp-{r}-{}", label.to_lowercase()),
+                        json!({"tool": t_train, "descriptors": est.key, "positions": inp.positions_sha, "args": args}),
+                    );
+                    plan.stages.push(Planned {
+                        stage: st.clone(),
+                        action: Action::Train {
+                            descriptors: est.path("descriptors.npy"),
+                            positions: inp.positions.clone(),
+                            args,
+                        },
+                        phase: 2,
+                        cost: 2.0 * s.gp_epochs as f64,
+                    });
+                    models.insert((r, label.to_string()), st);
+                }
             }
         }
         for (id, r, q, title) in [
@@ -413,7 +482,7 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
             let (qst, qin) = &ext[q];
             let mut methods = Vec::new();
             for (label, _, inputs_kind) in MODELS {
-                let m = &models[&(r, label)];
+                let m = &models[&(r, label.to_string())];
                 let st = ws.stage(
                     &format!("localize-{id}-{}", label.to_lowercase()),
                     json!({"tool": t_loc, "model": m.key, "query": qst.key, "positions": qin.positions_sha}),
@@ -507,11 +576,77 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                         .iter()
                         .map(|m| (m.label.clone(), m.dir.clone()))
                         .collect(),
-                    args,
+                    args: args.clone(),
                 },
                 phase: 4,
                 cost: 1.0,
             });
+            if s.sweeps && id == "gp-dl-nr" {
+                let mut learned: Vec<crate::sweep::Learned> = MODELS
+                    .iter()
+                    .map(|(label, _, inputs_kind)| crate::sweep::Learned {
+                        label: label.to_string(),
+                        train: models[&(r, label.to_string())].clone(),
+                        description: format!("trained on {r} ({inputs_kind}), TW {}", s.tw),
+                    })
+                    .collect();
+                for (label, aug) in ROBUST_GP {
+                    learned.push(crate::sweep::Learned {
+                        label: label.to_string(),
+                        train: models[&(r, label.to_string())].clone(),
+                        description: format!(
+                            "SPL trained on {r} with `{}` (robustness option), TW {}",
+                            aug.join(" "),
+                            s.tw
+                        ),
+                    });
+                }
+                let fixed = ["Pairwise", "SeqSLAM-cosine", "DD", "ABLE"];
+                let classical_fixed = methods
+                    .iter()
+                    .filter(|m| fixed.contains(&m.label.as_str()))
+                    .cloned()
+                    .collect();
+                let cs =
+                    |label: &str, method: &str, args: &[&str], d: &str| crate::sweep::Classical {
+                        label: label.into(),
+                        method: method.into(),
+                        args: args.iter().map(|a| a.to_string()).collect(),
+                        reference: (desc(rst), rst.key.clone()),
+                        description: format!("{d}, on the resampled query"),
+                    };
+                let ds = s.tw.to_string();
+                let len = s.tw.to_string();
+                let base = crate::sweep::Base {
+                    id: id.into(),
+                    title: title.into(),
+                    query: (desc(qst), qst.key.clone()),
+                    positions: (qin.positions.clone(), qin.positions_sha.clone()),
+                    learned,
+                    classical_fixed,
+                    classical_speed: vec![
+                        cs(
+                            "Pairwise",
+                            "pairwise",
+                            &["--metric", "cosine"],
+                            "cosine similarity of single descriptors",
+                        ),
+                        cs(
+                            "SeqSLAM-cosine",
+                            "seqslam",
+                            &["--difference", "cosine", "--ds", &ds],
+                            "OpenSeqSLAM on cosine distances",
+                        ),
+                        cs("DD", "delta", &["--l", "16"], "Delta Descriptors, L 16"),
+                        cs("ABLE", "able", &["--length", &len], "ABLE"),
+                    ],
+                    eval_args: args.clone(),
+                    kinds: crate::sweep::kinds("steps", vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0]),
+                };
+                let (st, sw) = crate::sweep::plan(ws, &sweep_tools, &base);
+                plan.stages.extend(st);
+                plan.sweeps.extend(sw);
+            }
             plan.experiments.push(Experiment {
                 id: id.into(),
                 dataset: gp.into(),
@@ -534,13 +669,24 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
         let nl = "nordland_64x32";
         let root = spl_data::locate(spl_data::Dataset::Nordland64x32)
             .context("Nordland 64×32 is needed (`make data-nordland_64x32 data-nordland_gps`)")?;
-        let mut o = opts.clone();
-        o.nordland.standardise = true;
-        let su = inputs(ws, nl, "summer", &o)?;
-        let wi = inputs(ws, nl, "winter", &o)?;
+        // GPS in local metres (one transverse-Mercator projection for both
+        // seasons), so position noise and drift have units; spl-train
+        // standardises them per axis on summer (SPEC §2).
+        let raw: Vec<spl_data::Traversal> = ["summer", "winter"]
+            .iter()
+            .map(|t| spl_data::load(nl, t, &opts).with_context(|| format!("loading {nl}/{t}")))
+            .collect::<Result<_>>()?;
+        let all: Vec<&spl_data::Positions> =
+            raw.iter().filter_map(|t| t.positions.as_ref()).collect();
+        let proj = spl_data::LocalProjection::fit(&all)
+            .context("Nordland positions are not GPS degrees")?;
+        let su = inputs(ws, nl, "summer", &opts, Some(&proj))?;
+        let wi = inputs(ws, nl, "winter", &opts, Some(&proj))?;
         plan.data.push(format!(
-            "Nordland 64×32 summer/winter: {} (3,576 frames each, every 10th frame of the 1-fps extraction; GPS from nordland_gps, row-aligned and tail-padded, DeepSeqSLAM's standardisation fitted on summer)",
-            root.display()
+            "Nordland 64×32 summer/winter: {} (3,576 frames each, every 10th frame of the 1-fps extraction; GPS from nordland_gps, row-aligned and tail-padded, projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on summer by spl-train)",
+            root.display(),
+            proj.lat0,
+            proj.lon0
         ));
         let px = ws.stage(
             "pixels-nordland",
@@ -557,6 +703,7 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
         });
         let mut methods = Vec::new();
         let mut spl_model = None;
+        let mut nl_learned = Vec::new();
         for (label, arch, inputs_kind) in [MODELS[0], MODELS[1], MODELS[3]] {
             let mut args = vec![
                 "--arch".into(),
@@ -609,13 +756,19 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
             if label == "SPL" {
                 spl_model = Some(st.clone());
             }
+            let description = format!(
+                "trained on summer pixel descriptors ({inputs_kind}), winter GPS as query positions, TW {}",
+                s.tw
+            );
+            nl_learned.push(crate::sweep::Learned {
+                label: label.into(),
+                train: st.clone(),
+                description: description.clone(),
+            });
             methods.push(MethodRef {
                 label: label.into(),
                 dir: lst.dir.clone(),
-                description: format!(
-                    "trained on summer pixel descriptors ({inputs_kind}), winter GPS as query positions, TW {}",
-                    s.tw
-                ),
+                description,
             });
         }
         let classical: Vec<ClassicalNl> = vec![
@@ -685,11 +838,46 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                     .iter()
                     .map(|m| (m.label.clone(), m.dir.clone()))
                     .collect(),
-                args,
+                args: args.clone(),
             },
             phase: 4,
             cost: 2.0,
         });
+        if s.sweeps {
+            let fixed = ["Pairwise", "SeqSLAM-SAD-pixels", "DD"];
+            let classical_fixed = methods
+                .iter()
+                .filter(|m| fixed.contains(&m.label.as_str()))
+                .cloned()
+                .collect();
+            let reference = (px.path("summer.npy"), px.key.clone());
+            let cs =
+                |label: &str, method: &str, args: Vec<String>, d: &str| crate::sweep::Classical {
+                    label: label.into(),
+                    method: method.into(),
+                    args,
+                    reference: reference.clone(),
+                    description: format!("{d}, on the resampled query"),
+                };
+            let base = crate::sweep::Base {
+                id: "nordland-summer-winter".into(),
+                title: "Nordland 0.1 fps summer→winter".into(),
+                query: (px.path("winter.npy"), px.key.clone()),
+                positions: (wi.positions.clone(), wi.positions_sha.clone()),
+                learned: nl_learned,
+                classical_fixed,
+                classical_speed: vec![
+                    cs("Pairwise", "pairwise", vec!["--metric".into(), "cosine".into()], "cosine similarity of pixel descriptors"),
+                    cs("SeqSLAM-SAD-pixels", "seqslam", vec!["--difference".into(), "sad".into(), "--ds".into(), s.tw.to_string()], "OpenSeqSLAM, SAD on the pixel descriptors (the resampled query has no image folder)"),
+                    cs("DD", "delta", vec!["--l".into(), "16".into()], "Delta Descriptors, L 16"),
+                ],
+                eval_args: args.clone(),
+                kinds: crate::sweep::kinds("native", vec![0.0, 50.0, 100.0, 200.0, 500.0, 1000.0]),
+            };
+            let (st, sw) = crate::sweep::plan(ws, &sweep_tools, &base);
+            plan.stages.extend(st);
+            plan.sweeps.extend(sw);
+        }
         plan.experiments.push(Experiment {
             id: "nordland-summer-winter".into(),
             dataset: "nordland".into(),

@@ -96,12 +96,14 @@ fn reports(plan: &Plan) -> Vec<(Experiment, Option<Report>)> {
         .collect()
 }
 
-fn labels(rs: &[(Experiment, Option<Report>)], ablations: bool) -> Vec<String> {
+/// Labels of the main tables: every method but the positions-only ablation
+/// (SPL on descriptors only stands beside the paper's protocol, issue 7).
+fn labels(rs: &[(Experiment, Option<Report>)]) -> Vec<String> {
     let mut v: Vec<String> = Vec::new();
     for (_, r) in rs {
         if let Some(r) = r {
             for m in &r.evaluation.methods {
-                if is_ablation(&m.label) == ablations && !v.contains(&m.label) {
+                if !m.label.contains("positions-only") && !v.contains(&m.label) {
                     v.push(m.label.clone());
                 }
             }
@@ -197,7 +199,7 @@ pub fn write(
             let _ = write!(o, " {} |", e.title);
         }
         let _ = writeln!(o, "\n|---|{}", "---|".repeat(t3.len()));
-        for l in labels(&rs, false) {
+        for l in labels(&rs) {
             let _ = write!(o, "| {l} |");
             for (e, r) in &t3 {
                 let cell = match method(r, &l) {
@@ -252,7 +254,7 @@ pub fn write(
             let _ = write!(o, " {} |", e.title.trim_start_matches("Gardens Point "));
         }
         let _ = writeln!(o, "\n|---|{}", "---:|".repeat(gp.len()));
-        for l in labels(&rs, false) {
+        for l in labels(&rs) {
             if !gp.iter().any(|(_, r)| method(r, &l).is_some()) {
                 continue;
             }
@@ -290,7 +292,7 @@ pub fn write(
             let _ = write!(o, " {} |", e.title);
         }
         let _ = writeln!(o, "\n|---|{}", "---:|".repeat(rs.len()));
-        for l in labels(&rs, false) {
+        for l in labels(&rs) {
             let _ = write!(o, "| {l} |");
             for (e, r) in &rs {
                 let cell = match method(r, &l) {
@@ -346,6 +348,9 @@ pub fn write(
         }
         let _ = writeln!(o);
     }
+
+    // ---------------------------------------------------------------- sweeps
+    crate::sweep::write_section(ws, &plan.sweeps, run_dir, &mut o)?;
 
     // ---------------------------------------------------------------- Table VI
     let timing: Vec<Value> = plan

@@ -74,6 +74,22 @@ pub fn run_one(ws: &Workspace, s: &Settings, p: &Planned) -> Result<()> {
             }
             run_logged(&mut c, &dir.join("log.txt"))
         }
+        Action::Perturb {
+            descriptors,
+            positions,
+            args,
+        } => {
+            let mut c = Command::new(ws.tool("spl-perturb")?);
+            c.arg("--descriptors")
+                .arg(descriptors)
+                .arg("--positions")
+                .arg(positions)
+                .arg("--out")
+                .arg(dir)
+                .args(args)
+                .arg("--force");
+            run_logged(&mut c, &dir.join("log.txt"))
+        }
         Action::Localize {
             model,
             query,

@@ -81,9 +81,19 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         "match-nordland-summer-winter-seqslam-sad-pixels",
         "eval-nordland-summer-winter",
         "timing-nordland-3576",
+        // Query-perturbation sweeps on the real GPS (issue 7).
+        "perturb-nordland-summer-winter-noise-50 ",
+        "localize-nordland-summer-winter-drift-0.5-spl-positions-only",
+        "match-nordland-summer-winter-speed-2-dd",
+        "eval-nordland-summer-winter-speed-0.5 ",
     ] {
         assert!(out.contains(stage), "no {stage} in\n{out}");
     }
+    // Noise leaves the descriptors alone: the classical methods are not re-run for it.
+    assert!(
+        !out.contains("match-nordland-summer-winter-noise-"),
+        "{out}"
+    );
     assert!(out.contains("skipped: Table III Oxford RobotCar"), "{out}");
     assert!(
         out.contains("skipped: Table VI on a 35,768-frame route"),

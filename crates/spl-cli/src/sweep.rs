@@ -1,0 +1,600 @@
+//! Query-perturbation sweeps (issue 7): how SPL and the other methods fare
+//! when the query's positions are as imperfect as real odometry or GPS, and
+//! when the query drives at another speed.
+//!
+//! For each level of each perturbation, `spl-perturb` writes a perturbed
+//! query (descriptors, positions and the map back to the original frames),
+//! every learned model localises it, and `spl-eval` evaluates them together
+//! with the classical methods. Noise, drift and offsets change only the
+//! positions, so the classical methods' unperturbed results stand for every
+//! level (they do not read positions); a speed change resamples the
+//! descriptors too, so the classical methods run again on each resampled
+//! query. Ground truth follows the resampling through `query_map.csv`.
+
+use crate::plan::{Action, MethodRef, Planned};
+use crate::stage::{Stage, Workspace};
+use serde_json::json;
+use std::path::PathBuf;
+
+/// A perturbation swept over levels.
+#[derive(Clone, Debug)]
+pub struct Kind {
+    /// `noise`, `drift` or `speed` (the CSV column and file names).
+    pub key: &'static str,
+    /// Axis label, units included.
+    pub x_label: String,
+    /// Levels, the unperturbed one included.
+    pub levels: Vec<f64>,
+    /// `spl-perturb` arguments that stay fixed across levels.
+    pub fixed_args: Vec<String>,
+    /// Whether the perturbation resamples the descriptors.
+    pub resamples: bool,
+}
+
+impl Kind {
+    /// `spl-perturb` arguments for one level.
+    pub fn args(&self, level: f64) -> Vec<String> {
+        let mut a = self.fixed_args.clone();
+        a.extend([format!("--{}", self.key), level.to_string()]);
+        a
+    }
+
+    /// One line: what the sweep does.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} at {} (spl-perturb {})",
+            self.x_label,
+            self.levels
+                .iter()
+                .map(|l| l.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            self.fixed_args.join(" ")
+        )
+    }
+}
+
+/// The three sweeps of an experiment. `noise_unit` is `steps` (synthetic
+/// positions: σ in mean inter-frame steps) or `native` (metres);
+/// `noise_levels` in that unit.
+pub fn kinds(noise_unit: &str, noise_levels: Vec<f64>) -> Vec<Kind> {
+    let unit_label = if noise_unit == "steps" {
+        "mean inter-frame steps"
+    } else {
+        "m"
+    };
+    vec![
+        Kind {
+            key: "noise",
+            x_label: format!("query position noise σ ({unit_label})"),
+            levels: noise_levels,
+            fixed_args: vec![
+                "--unit".into(),
+                noise_unit.into(),
+                "--seed".into(),
+                "1".into(),
+            ],
+            resamples: false,
+        },
+        Kind {
+            key: "drift",
+            x_label: "query position drift rate (σ of each step's error / step length)".into(),
+            levels: vec![0.0, 0.1, 0.2, 0.5, 1.0, 2.0],
+            fixed_args: vec!["--seed".into(), "2".into()],
+            resamples: false,
+        },
+        Kind {
+            key: "speed",
+            x_label: "query speed / reference speed (±25 % variation, period 50 frames)".into(),
+            levels: vec![0.5, 0.75, 1.0, 1.5, 2.0],
+            fixed_args: vec![
+                "--speed-variation".into(),
+                "0.25".into(),
+                "--speed-period".into(),
+                "50".into(),
+                "--seed".into(),
+                "3".into(),
+            ],
+            resamples: true,
+        },
+    ]
+}
+
+/// A learned model of the sweep.
+#[derive(Clone, Debug)]
+pub struct Learned {
+    /// Label in tables and figures.
+    pub label: String,
+    /// Its training stage (`run/` holds the model).
+    pub train: Stage,
+    /// What it is.
+    pub description: String,
+}
+
+/// A classical method re-run on resampled queries.
+#[derive(Clone, Debug)]
+pub struct Classical {
+    /// Label.
+    pub label: String,
+    /// `spl-match` method.
+    pub method: String,
+    /// Its arguments.
+    pub args: Vec<String>,
+    /// Reference descriptors and the key of the stage that made them.
+    pub reference: (PathBuf, String),
+    /// What it is.
+    pub description: String,
+}
+
+/// Everything a sweep of one experiment builds on.
+pub struct Base {
+    /// Experiment id (`gp-dl-nr`).
+    pub id: String,
+    /// Title.
+    pub title: String,
+    /// Query descriptors and the key of the stage that made them.
+    pub query: (PathBuf, String),
+    /// Query positions and their sha256.
+    pub positions: (PathBuf, String),
+    /// Learned models.
+    pub learned: Vec<Learned>,
+    /// Classical methods' unperturbed stages (for noise and drift).
+    pub classical_fixed: Vec<MethodRef>,
+    /// Classical methods to re-run on resampled queries.
+    pub classical_speed: Vec<Classical>,
+    /// `spl-eval evaluate` arguments of the experiment (ground truth, labels).
+    pub eval_args: Vec<String>,
+    /// Sweeps.
+    pub kinds: Vec<Kind>,
+}
+
+/// One planned sweep: its evaluation stage per level.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// Experiment id.
+    pub id: String,
+    /// Experiment title.
+    pub title: String,
+    /// The perturbation.
+    pub kind: Kind,
+    /// `(level, evaluation stage)`.
+    pub points: Vec<(f64, Stage)>,
+    /// Labels of the classical methods (reference lines).
+    pub classical: Vec<String>,
+}
+
+/// Tool hashes the sweep stages depend on.
+pub struct Tools {
+    /// `spl-perturb`.
+    pub perturb: String,
+    /// `spl-localize`.
+    pub localize: String,
+    /// `spl-match`.
+    pub matcher: String,
+    /// `spl-eval`.
+    pub eval: String,
+}
+
+/// Plans every stage of the sweeps of `base`; returns the stages and the sweeps.
+pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sweep>) {
+    let mut stages = Vec::new();
+    let mut sweeps = Vec::new();
+    // The strip figure reads query images by index, which resampling breaks.
+    let mut eval_args = Vec::new();
+    let mut it = base.eval_args.iter();
+    while let Some(a) = it.next() {
+        if a == "--reference-images" || a == "--query-images" {
+            it.next();
+        } else {
+            eval_args.push(a.clone());
+        }
+    }
+    for kind in &base.kinds {
+        let mut points = Vec::new();
+        for &level in &kind.levels {
+            let tag = format!("{}-{}-{}", base.id, kind.key, level);
+            let args = kind.args(level);
+            let pst = ws.stage(
+                &format!("perturb-{tag}"),
+                json!({"tool": tools.perturb, "query": base.query.1, "positions": base.positions.1, "args": args}),
+            );
+            stages.push(Planned {
+                stage: pst.clone(),
+                action: Action::Perturb {
+                    descriptors: base.query.0.clone(),
+                    positions: base.positions.0.clone(),
+                    args,
+                },
+                phase: 2,
+                cost: 1.0,
+            });
+            let mut methods = Vec::new();
+            for m in &base.learned {
+                let st = ws.stage(
+                    &format!("localize-{tag}-{}", m.label.to_lowercase()),
+                    json!({"tool": tools.localize, "model": m.train.key, "query": pst.key}),
+                );
+                stages.push(Planned {
+                    stage: st.clone(),
+                    action: Action::Localize {
+                        model: m.train.path("run"),
+                        query: pst.path("descriptors.npy"),
+                        positions: pst.path("positions.csv"),
+                    },
+                    phase: 3,
+                    cost: 4.0,
+                });
+                methods.push(MethodRef {
+                    label: m.label.clone(),
+                    dir: st.dir.clone(),
+                    description: m.description.clone(),
+                });
+            }
+            if kind.resamples {
+                for c in &base.classical_speed {
+                    let st = ws.stage(
+                        &format!("match-{tag}-{}", c.label.to_lowercase()),
+                        json!({"tool": tools.matcher, "method": c.method, "args": c.args,
+                               "inputs": [c.reference.1, pst.key]}),
+                    );
+                    stages.push(Planned {
+                        stage: st.clone(),
+                        action: Action::Match {
+                            method: c.method.clone(),
+                            args: c.args.clone(),
+                            reference: c.reference.0.clone(),
+                            query: pst.path("descriptors.npy"),
+                        },
+                        phase: 3,
+                        cost: 2.0,
+                    });
+                    methods.push(MethodRef {
+                        label: c.label.clone(),
+                        dir: st.dir.clone(),
+                        description: c.description.clone(),
+                    });
+                }
+            } else {
+                methods.extend(base.classical_fixed.iter().cloned());
+            }
+            let mut args = eval_args.clone();
+            args.push("--query-map".into());
+            args.push(pst.path("query_map.csv").display().to_string());
+            args.extend([
+                "--note".into(),
+                format!("query perturbed: {}", kind.args(level).join(" ")),
+            ]);
+            let keys: Vec<String> = methods
+                .iter()
+                .map(|m| {
+                    m.dir
+                        .file_name()
+                        .and_then(|n| n.to_str())
+                        .unwrap_or("")
+                        .to_string()
+                })
+                .collect();
+            let eval = ws.stage(
+                &format!("eval-{tag}"),
+                json!({"tool": tools.eval, "methods": keys, "perturb": pst.key,
+                       "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": eval_args}),
+            );
+            stages.push(Planned {
+                stage: eval.clone(),
+                action: Action::Evaluate {
+                    methods: methods
+                        .iter()
+                        .map(|m| (m.label.clone(), m.dir.clone()))
+                        .collect(),
+                    args,
+                },
+                phase: 4,
+                cost: 1.0,
+            });
+            points.push((level, eval));
+        }
+        sweeps.push(Sweep {
+            id: base.id.clone(),
+            title: base.title.clone(),
+            kind: kind.clone(),
+            points,
+            classical: if kind.resamples {
+                base.classical_speed
+                    .iter()
+                    .map(|c| c.label.clone())
+                    .collect()
+            } else {
+                base.classical_fixed
+                    .iter()
+                    .map(|m| m.label.clone())
+                    .collect()
+            },
+        });
+    }
+    (stages, sweeps)
+}
+
+/// AUC of `label` at ±`tol` frames in an evaluation, if evaluated.
+fn auc_at(r: &spl_eval::Report, label: &str, tol: usize) -> Option<f64> {
+    let m = r.evaluation.methods.iter().find(|m| m.label == label)?;
+    m.table
+        .iter()
+        .chain(m.sweep.iter())
+        .find(|p| p.tolerance == spl_eval::Tolerance::Frames(tol))
+        .map(|p| p.auc)
+        .filter(|v| v.is_finite())
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map(|v| format!("{:.1}", v * 100.0))
+        .unwrap_or_else(|| "–".into())
+}
+
+/// The tolerances the sweeps report (issue 7: 2 and 10 frames).
+pub const TOLERANCES: [usize; 2] = [2, 10];
+
+/// Appends the sweeps' section to the report: a table per sweep, the level
+/// at which SPL stops beating the best classical method, and the figures
+/// (`figures/sweeps/…`, drawn by `spl-eval plot-sweep`).
+pub fn write_section(
+    ws: &Workspace,
+    sweeps: &[Sweep],
+    run_dir: &std::path::Path,
+    o: &mut String,
+) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    if sweeps.is_empty() {
+        return Ok(());
+    }
+    let _ = writeln!(o, "## Positional input: noise, drift and speed changes\n");
+    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
+    let fig_dir = run_dir.join("figures").join("sweeps");
+    std::fs::create_dir_all(&fig_dir)?;
+    for sw in sweeps {
+        let reports: Vec<(f64, Option<spl_eval::Report>)> = sw
+            .points
+            .iter()
+            .map(|(l, st)| {
+                (
+                    *l,
+                    spl_eval::Report::read_json(&st.path("metrics.json")).ok(),
+                )
+            })
+            .collect();
+        let mut labels: Vec<String> = Vec::new();
+        for (_, r) in &reports {
+            for m in r.iter().flat_map(|r| r.evaluation.methods.iter()) {
+                if !labels.contains(&m.label) {
+                    labels.push(m.label.clone());
+                }
+            }
+        }
+        let _ = writeln!(o, "### {} — {}\n", sw.title, sw.kind.x_label);
+        let _ = writeln!(o, "Levels: {}.\n", sw.kind.describe());
+        if labels.is_empty() {
+            let _ = writeln!(
+                o,
+                "**Evaluations missing** (no metrics.json under the sweep's stages).\n"
+            );
+            continue;
+        }
+        let _ = write!(o, "| Method |");
+        for (l, _) in &reports {
+            let _ = write!(o, " {} = {l} |", sw.kind.key);
+        }
+        let _ = writeln!(o, "\n|---|{}", "---|".repeat(reports.len()));
+        for label in &labels {
+            let _ = write!(o, "| {label} |");
+            for (_, r) in &reports {
+                let cell = match r {
+                    Some(r) => TOLERANCES
+                        .iter()
+                        .map(|&t| pct(auc_at(r, label, t)))
+                        .collect::<Vec<_>>()
+                        .join(" / "),
+                    None => "missing".into(),
+                };
+                let _ = write!(o, " {cell} |");
+            }
+            let _ = writeln!(o);
+        }
+        let _ = writeln!(o);
+        // Where SPL (and each robust variant) stops beating the best classical method.
+        for learned in labels
+            .iter()
+            .filter(|l| l.starts_with("SPL") && !l.contains("only"))
+        {
+            for &t in &TOLERANCES {
+                let mut verdict = None;
+                for (level, r) in &reports {
+                    let Some(r) = r else { continue };
+                    let best = sw
+                        .classical
+                        .iter()
+                        .filter_map(|c| auc_at(r, c, t).map(|v| (v, c)))
+                        .max_by(|a, b| a.0.total_cmp(&b.0));
+                    if let (Some(v), Some((b, c))) = (auc_at(r, learned, t), best) {
+                        if v <= b {
+                            verdict = Some(format!(
+                                "from {} = {level} ({} {} ≤ {} {})",
+                                sw.kind.key,
+                                learned,
+                                pct(Some(v)),
+                                c,
+                                pct(Some(b))
+                            ));
+                            break;
+                        }
+                    }
+                }
+                let _ = writeln!(
+                    o,
+                    "- **{learned}**, ±{t} frames: {}.",
+                    verdict
+                        .map(|v| format!("no longer beats the best classical method {v}"))
+                        .unwrap_or_else(
+                            || "beats the best classical method at every level swept".into()
+                        )
+                );
+            }
+        }
+        let _ = writeln!(o);
+        for &t in &TOLERANCES {
+            let stem = format!("{}-{}-tol{t}", sw.id, sw.kind.key);
+            let mut csv = format!("method,{},auc\n", sw.kind.key);
+            for label in &labels {
+                for (level, r) in &reports {
+                    if let Some(v) = r.as_ref().and_then(|r| auc_at(r, label, t)) {
+                        csv.push_str(&format!("{label},{level},{v}\n"));
+                    }
+                }
+            }
+            let path = fig_dir.join(format!("{stem}.csv"));
+            spl_core::write_atomic(&path, |w| w.write_all(csv.as_bytes()))?;
+            let Ok(tool) = ws.tool("spl-eval") else {
+                continue;
+            };
+            let out = std::process::Command::new(tool)
+                .arg("plot-sweep")
+                .arg(&path)
+                .args(["--x-column", sw.kind.key, "--x-label", &sw.kind.x_label])
+                .args(["--title", &format!("{}: AUC at ±{t} frames", sw.title)])
+                .args(["--stem", &stem, "--force", "--out"])
+                .arg(&fig_dir)
+                .args(["--caption", &format!("levels: {}", sw.kind.describe())])
+                .output();
+            match out {
+                Ok(r) if r.status.success() => {
+                    let _ = writeln!(
+                        o,
+                        "![{} — AUC at ±{t} frames against {}](figures/sweeps/{stem}.png)\n",
+                        sw.title, sw.kind.key
+                    );
+                }
+                Ok(r) => {
+                    let _ = writeln!(
+                        o,
+                        "Figure {stem} not drawn: {}\n",
+                        String::from_utf8_lossy(&r.stderr).trim()
+                    );
+                }
+                Err(e) => {
+                    let _ = writeln!(o, "Figure {stem} not drawn: {e}\n");
+                }
+            }
+            let _ = writeln!(
+                o,
+                "Points: [figures/sweeps/{stem}.csv](figures/sweeps/{stem}.csv)\n"
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base(ws: &Workspace) -> Base {
+        let train = ws.stage("train-x", json!({"a": 1}));
+        Base {
+            id: "x".into(),
+            title: "X".into(),
+            query: ("q.npy".into(), "qkey".into()),
+            positions: ("q.csv".into(), "qsha".into()),
+            learned: vec![Learned {
+                label: "SPL".into(),
+                train,
+                description: "spl".into(),
+            }],
+            classical_fixed: vec![MethodRef {
+                label: "DD".into(),
+                dir: "/cache/match-x-dd".into(),
+                description: "dd".into(),
+            }],
+            classical_speed: vec![Classical {
+                label: "DD".into(),
+                method: "delta".into(),
+                args: vec!["--l".into(), "16".into()],
+                reference: ("r.npy".into(), "rkey".into()),
+                description: "dd".into(),
+            }],
+            eval_args: vec![
+                "--tolerance".into(),
+                "2".into(),
+                "--reference-images".into(),
+                "/r".into(),
+                "--query-images".into(),
+                "/q".into(),
+            ],
+            kinds: kinds("steps", vec![0.0, 1.0]),
+        }
+    }
+
+    #[test]
+    fn plans_a_perturbed_query_per_level_and_reruns_classical_methods_only_when_resampled() {
+        let tmp = tempfile::tempdir().unwrap();
+        let ws = Workspace::new(tmp.path().into(), tmp.path().join("cache"));
+        let tools = Tools {
+            perturb: "p".into(),
+            localize: "l".into(),
+            matcher: "m".into(),
+            eval: "e".into(),
+        };
+        let (stages, sweeps) = plan(&ws, &tools, &base(&ws));
+        let levels: usize = kinds("steps", vec![0.0, 1.0])
+            .iter()
+            .map(|k| k.levels.len())
+            .sum();
+        let count = |prefix: &str| {
+            stages
+                .iter()
+                .filter(|p| p.stage.name.starts_with(prefix))
+                .count()
+        };
+        assert_eq!(count("perturb-"), levels);
+        assert_eq!(count("localize-"), levels);
+        assert_eq!(count("eval-"), levels);
+        // Only the speed sweep (5 levels) re-runs the classical method.
+        assert_eq!(count("match-"), 5);
+        assert_eq!(sweeps.len(), 3);
+        for p in &stages {
+            if let Action::Evaluate { methods, args } = &p.action {
+                assert!(args.contains(&"--query-map".to_string()), "{args:?}");
+                assert!(!args.iter().any(|a| a.ends_with("-images")), "{args:?}");
+                let dd = &methods.iter().find(|m| m.0 == "DD").unwrap().1;
+                let resampled = p.stage.name.contains("-speed-");
+                assert_eq!(
+                    dd.to_str() == Some("/cache/match-x-dd"),
+                    !resampled,
+                    "{dd:?}"
+                );
+            }
+            if let Action::Perturb { args, .. } = &p.action {
+                // Each level names its perturbation and a seed.
+                assert!(args.contains(&"--seed".to_string()), "{args:?}");
+            }
+        }
+        // Stage keys differ between levels.
+        let mut keys: Vec<&str> = stages.iter().map(|p| p.stage.key.as_str()).collect();
+        keys.sort();
+        keys.dedup();
+        assert_eq!(keys.len(), stages.len());
+    }
+
+    #[test]
+    fn level_arguments_name_the_perturbation() {
+        let k = kinds("native", vec![0.0, 50.0]);
+        assert_eq!(
+            k[0].args(50.0)[..2],
+            ["--unit".to_string(), "native".into()]
+        );
+        assert!(k[0]
+            .args(50.0)
+            .ends_with(&["--noise".to_string(), "50".into()]));
+        assert!(k[2]
+            .args(1.5)
+            .ends_with(&["--speed".to_string(), "1.5".into()]));
+        assert!(k[2].resamples && !k[0].resamples && !k[1].resamples);
+    }
+}
