@@ -32,8 +32,17 @@ pub struct Kind {
 }
 
 impl Kind {
-    /// `spl-perturb` arguments for one level.
+    /// Whether `level` leaves the query as it is (noise or drift 0), so
+    /// that every such level shares one set of stages.
+    pub fn is_identity(&self, level: f64) -> bool {
+        !self.resamples && level == 0.0
+    }
+
+    /// `spl-perturb` arguments for one level (none for an identity level).
     pub fn args(&self, level: f64) -> Vec<String> {
+        if self.is_identity(level) {
+            return Vec::new();
+        }
         let mut a = self.fixed_args.clone();
         a.extend([format!("--{}", self.key), level.to_string()]);
         a
@@ -189,41 +198,57 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
             eval_args.push(a.clone());
         }
     }
+    let mut planned = std::collections::HashSet::new();
+    let mut push = |stages: &mut Vec<Planned>, p: Planned| {
+        if planned.insert(p.stage.key.clone()) {
+            stages.push(p);
+        }
+    };
     for kind in &base.kinds {
         let mut points = Vec::new();
         for &level in &kind.levels {
-            let tag = format!("{}-{}-{}", base.id, kind.key, level);
+            let tag = if kind.is_identity(level) {
+                format!("{}-unperturbed", base.id)
+            } else {
+                format!("{}-{}-{}", base.id, kind.key, level)
+            };
             let args = kind.args(level);
             let pst = ws.stage(
                 &format!("perturb-{tag}"),
                 json!({"tool": tools.perturb, "query": base.query.1, "positions": base.positions.1, "args": args}),
             );
-            stages.push(Planned {
-                stage: pst.clone(),
-                action: Action::Perturb {
-                    descriptors: base.query.0.clone(),
-                    positions: base.positions.0.clone(),
-                    args,
+            push(
+                &mut stages,
+                Planned {
+                    stage: pst.clone(),
+                    action: Action::Perturb {
+                        descriptors: base.query.0.clone(),
+                        positions: base.positions.0.clone(),
+                        args,
+                    },
+                    phase: 2,
+                    cost: 1.0,
                 },
-                phase: 2,
-                cost: 1.0,
-            });
+            );
             let mut methods = Vec::new();
             for m in &base.learned {
                 let st = ws.stage(
                     &format!("localize-{tag}-{}", m.label.to_lowercase()),
                     json!({"tool": tools.localize, "model": m.train.key, "query": pst.key}),
                 );
-                stages.push(Planned {
-                    stage: st.clone(),
-                    action: Action::Localize {
-                        model: m.train.path("run"),
-                        query: pst.path("descriptors.npy"),
-                        positions: pst.path("positions.csv"),
+                push(
+                    &mut stages,
+                    Planned {
+                        stage: st.clone(),
+                        action: Action::Localize {
+                            model: m.train.path("run"),
+                            query: pst.path("descriptors.npy"),
+                            positions: pst.path("positions.csv"),
+                        },
+                        phase: 3,
+                        cost: 4.0,
                     },
-                    phase: 3,
-                    cost: 4.0,
-                });
+                );
                 methods.push(MethodRef {
                     label: m.label.clone(),
                     dir: st.dir.clone(),
@@ -237,17 +262,20 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                         json!({"tool": tools.matcher, "method": c.method, "args": c.args,
                                "inputs": [c.reference.1, pst.key]}),
                     );
-                    stages.push(Planned {
-                        stage: st.clone(),
-                        action: Action::Match {
-                            method: c.method.clone(),
-                            args: c.args.clone(),
-                            reference: c.reference.0.clone(),
-                            query: pst.path("descriptors.npy"),
+                    push(
+                        &mut stages,
+                        Planned {
+                            stage: st.clone(),
+                            action: Action::Match {
+                                method: c.method.clone(),
+                                args: c.args.clone(),
+                                reference: c.reference.0.clone(),
+                                query: pst.path("descriptors.npy"),
+                            },
+                            phase: 3,
+                            cost: 2.0,
                         },
-                        phase: 3,
-                        cost: 2.0,
-                    });
+                    );
                     methods.push(MethodRef {
                         label: c.label.clone(),
                         dir: st.dir.clone(),
@@ -260,10 +288,14 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
             let mut args = eval_args.clone();
             args.push("--query-map".into());
             args.push(pst.path("query_map.csv").display().to_string());
-            args.extend([
-                "--note".into(),
-                format!("query perturbed: {}", kind.args(level).join(" ")),
-            ]);
+            let what = match kind.is_identity(level) {
+                true => "query not perturbed".to_string(),
+                false => format!(
+                    "query perturbed: spl-perturb {}",
+                    kind.args(level).join(" ")
+                ),
+            };
+            args.extend(["--note".into(), what]);
             let keys: Vec<String> = methods
                 .iter()
                 .map(|m| {
@@ -279,18 +311,21 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                 json!({"tool": tools.eval, "methods": keys, "perturb": pst.key,
                        "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": eval_args}),
             );
-            stages.push(Planned {
-                stage: eval.clone(),
-                action: Action::Evaluate {
-                    methods: methods
-                        .iter()
-                        .map(|m| (m.label.clone(), m.dir.clone()))
-                        .collect(),
-                    args,
+            push(
+                &mut stages,
+                Planned {
+                    stage: eval.clone(),
+                    action: Action::Evaluate {
+                        methods: methods
+                            .iter()
+                            .map(|m| (m.label.clone(), m.dir.clone()))
+                            .collect(),
+                        args,
+                    },
+                    phase: 4,
+                    cost: 1.0,
                 },
-                phase: 4,
-                cost: 1.0,
-            });
+            );
             points.push((level, eval));
         }
         sweeps.push(Sweep {
@@ -552,9 +587,12 @@ mod tests {
                 .filter(|p| p.stage.name.starts_with(prefix))
                 .count()
         };
-        assert_eq!(count("perturb-"), levels);
-        assert_eq!(count("localize-"), levels);
-        assert_eq!(count("eval-"), levels);
+        // Noise 0 and drift 0 share one unperturbed query.
+        assert_eq!(count("perturb-"), levels - 1);
+        assert_eq!(count("localize-"), levels - 1);
+        assert_eq!(count("eval-"), levels - 1);
+        assert_eq!(count("perturb-x-unperturbed"), 1);
+        assert_eq!(sweeps[0].points[0].1.key, sweeps[1].points[0].1.key);
         // Only the speed sweep (5 levels) re-runs the classical method.
         assert_eq!(count("match-"), 5);
         assert_eq!(sweeps.len(), 3);
@@ -571,8 +609,13 @@ mod tests {
                 );
             }
             if let Action::Perturb { args, .. } = &p.action {
-                // Each level names its perturbation and a seed.
-                assert!(args.contains(&"--seed".to_string()), "{args:?}");
+                // Each perturbed level names its perturbation and a seed.
+                let unperturbed = p.stage.name.ends_with("unperturbed");
+                assert_eq!(
+                    args.contains(&"--seed".to_string()),
+                    !unperturbed,
+                    "{args:?}"
+                );
             }
         }
         // Stage keys differ between levels.
