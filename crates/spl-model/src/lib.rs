@@ -10,6 +10,8 @@
 //! - [`positions`]: position files and transforms (standardise × 500,
 //!   DeepSeqSLAM's `1000·(2p−1)`, none);
 //! - [`train`]: Adam + reduce-on-plateau training runs with checkpoints and resume;
+//! - [`augment`]: optional training-time augmentation (windows resampled at
+//!   other speeds, noise and drift on the reference positions), off by default;
 //! - [`checkpoint`]: safetensors + JSON checkpoints, strict loading;
 //! - [`localize`]: score matrices `[reference frames × query frames]` and
 //!   the frame-by-frame [`localize::Streamer`].
@@ -17,6 +19,7 @@
 //! It links libtorch (through `tch`) and builds on `spl-core`'s types; it must
 //! not depend on the encoder (descriptors come in as `.npy` files).
 
+pub mod augment;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
@@ -27,6 +30,7 @@ pub mod positions;
 pub mod train;
 pub mod windows;
 
+pub use augment::Augment;
 pub use checkpoint::{CheckpointMeta, Preprocess, Trained};
 pub use config::{Arch, Config, Inputs};
 pub use error::{Error, Result};

@@ -189,12 +189,17 @@ pub struct FrozenInputs {
 }
 
 /// Which windows of a traversal to run: window `k` covers frames `k … k+TW−1`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Windows {
     /// Windows `first .. first+count`, in order (zero-copy slicing).
     Range { first: usize, count: usize },
     /// Windows with the given starts, in the given order.
     Starts(Vec<i64>),
+    /// Windows given frame by frame: `idx` is row-major `[windows × tw]`, so
+    /// step `s` of window `b` reads frame `idx[b·tw + s]`. Frames may repeat
+    /// or be skipped (windows resampled at other speeds); `tw` must equal the
+    /// window length the windows are run with.
+    Frames { idx: Vec<i64>, tw: usize },
 }
 
 impl Windows {
@@ -203,6 +208,7 @@ impl Windows {
         match self {
             Windows::Range { count, .. } => *count,
             Windows::Starts(s) => s.len(),
+            Windows::Frames { idx, tw } => idx.len() / (*tw).max(1),
         }
     }
 
@@ -211,12 +217,42 @@ impl Windows {
         self.len() == 0
     }
 
-    /// Window starts as a tensor.
+    /// The first frame of each window.
     pub fn starts(&self) -> Vec<i64> {
         match self {
             Windows::Range { first, count } => (*first as i64..(*first + *count) as i64).collect(),
             Windows::Starts(s) => s.clone(),
+            Windows::Frames { idx, tw } => idx.iter().step_by((*tw).max(1)).copied().collect(),
         }
+    }
+
+    /// The frame every (step, window) reads, time-major `[tw × windows]`.
+    ///
+    /// # Panics
+    /// For [`Windows::Frames`] whose `tw` differs from `tw`, or whose `idx`
+    /// is not a whole number of windows.
+    pub fn step_frames(&self, tw: usize) -> Vec<i64> {
+        let b = self.len();
+        let mut out = Vec::with_capacity(b * tw);
+        match self {
+            Windows::Frames { idx, tw: t } => {
+                assert!(
+                    *t == tw && idx.len() == b * tw,
+                    "Windows::Frames of length {t} ({} indices) run with TW {tw}",
+                    idx.len()
+                );
+                for s in 0..tw {
+                    out.extend((0..b).map(|w| idx[w * tw + s]));
+                }
+            }
+            _ => {
+                let starts = self.starts();
+                for s in 0..tw as i64 {
+                    out.extend(starts.iter().map(|k| k + s));
+                }
+            }
+        }
+        out
     }
 }
 
@@ -356,12 +392,20 @@ impl Model {
     ///
     /// # Shapes
     /// `gates.first`, `gates.spl`: `[N × 4H]`; windows must fit in `N`
-    /// (`start + tw ≤ N`); output `[windows × P]`.
+    /// (`start + tw ≤ N`, every index of [`Windows::Frames`] `< N`); output
+    /// `[windows × P]`. Each step gathers its rows from the per-frame tables
+    /// (a slice for [`Windows::Range`], an index for the others), so the
+    /// input products are never recomputed per window.
     pub fn windows_forward(&self, gates: &FrameGates, windows: &Windows, tw: usize) -> Tensor {
         let b = windows.len() as i64;
+        // Gathered windows: the frame of every (step, window), `[tw × b]`.
         let idx = match windows {
             Windows::Range { .. } => None,
-            Windows::Starts(s) => Some(Tensor::from_slice(s).to_device(self.device)),
+            _ => Some(
+                Tensor::from_slice(&windows.step_frames(tw))
+                    .view([tw as i64, b])
+                    .to_device(self.device),
+            ),
         };
         let step_rows = |t: &Tensor, s: usize| -> Tensor {
             if t.size()[0] == 1 {
@@ -369,7 +413,7 @@ impl Model {
             }
             match (&idx, windows) {
                 (None, Windows::Range { first, .. }) => t.narrow(0, (*first + s) as i64, b),
-                (Some(i), _) => t.index_select(0, &(i + s as i64)),
+                (Some(i), _) => t.index_select(0, &i.get(s as i64)),
                 _ => unreachable!(),
             }
         };
@@ -418,13 +462,8 @@ impl Model {
     /// `[TW × windows × in]` tensor and runs libtorch's fused LSTM op
     /// (`nn::lstm`) on it; same output as [`Model::forward`].
     pub fn forward_reference(&self, frames: &Frames, windows: &Windows, tw: usize) -> Tensor {
-        let starts = windows.starts();
-        let mut idx = Vec::with_capacity(starts.len() * tw);
-        for s in 0..tw as i64 {
-            idx.extend(starts.iter().map(|k| k + s));
-        }
-        let b = starts.len() as i64;
-        let idx = Tensor::from_slice(&idx).to_device(self.device);
+        let b = windows.len() as i64;
+        let idx = Tensor::from_slice(&windows.step_frames(tw)).to_device(self.device);
         let x = frames
             .first_input()
             .index_select(0, &idx)
@@ -543,6 +582,65 @@ mod tests {
         let w = Windows::Starts(vec![17, 3, 0, 19, 8]);
         fast_matches_reference(Arch::Spl, Inputs::Both, w.clone());
         fast_matches_reference(Arch::Deepseqslam, Inputs::Descriptors, w);
+    }
+
+    /// Windows resampled at other speeds: repeated frames (stride 0), skips
+    /// (strides 2, 3), a window clamped at frame 0, and the plain window.
+    fn resampled_windows(tw: usize) -> Windows {
+        assert_eq!(tw, 5);
+        let idx = vec![
+            10, 10, 11, 11, 12, // speed 0.5
+            2, 5, 8, 11, 14, // speed 3
+            0, 0, 0, 1, 3, // clamped at frame 0
+            15, 16, 17, 18, 19, // plain window 15
+            23, 21, 19, 22, 23, // not monotone: any per-step index works
+        ];
+        Windows::Frames { idx, tw }
+    }
+
+    #[test]
+    fn fast_path_matches_nn_lstm_on_windows_given_frame_by_frame() {
+        for arch in [Arch::Spl, Arch::Deepseqslam] {
+            for inputs in [Inputs::Both, Inputs::Descriptors, Inputs::Positions] {
+                fast_matches_reference(arch, inputs, resampled_windows(5));
+            }
+        }
+    }
+
+    #[test]
+    fn frame_by_frame_windows_of_consecutive_frames_equal_window_starts() {
+        tch::manual_seed(3);
+        let (n, d, tw) = (20, 6, 4);
+        let cfg = Config {
+            descriptor_dim: d,
+            hidden: 5,
+            n_places: n - tw + 1,
+            ..Config::default()
+        };
+        let vs = nn::VarStore::new(Device::Cpu);
+        let m = Model::new(&vs.root(), cfg).unwrap();
+        let f = frames(n, d, Inputs::Both);
+        let starts = vec![4i64, 0, 16, 9];
+        let idx: Vec<i64> = starts
+            .iter()
+            .flat_map(|&k| (0..tw as i64).map(move |s| k + s))
+            .collect();
+        let by_frames = Windows::Frames { idx, tw };
+        assert_eq!(by_frames.starts(), starts);
+        let a = tch::no_grad(|| m.forward(&f, &Windows::Starts(starts), tw));
+        let b = tch::no_grad(|| m.forward(&f, &by_frames, tw));
+        assert_eq!(a.size(), [4, (n - tw + 1) as i64]);
+        assert!(a.equal(&b), "same windows, different logits");
+    }
+
+    #[test]
+    #[should_panic(expected = "run with TW 4")]
+    fn frame_by_frame_windows_of_another_length_are_refused() {
+        Windows::Frames {
+            idx: vec![0, 1, 2],
+            tw: 3,
+        }
+        .step_frames(4);
     }
 
     #[test]

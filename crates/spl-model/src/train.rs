@@ -7,17 +7,23 @@
 //! §III-B and DeepSeqSLAM). The top-1 of an epoch is measured on that epoch's
 //! forward pass, before its update (as DeepSeqSLAM reports it).
 //!
+//! Optional augmentation ([`crate::augment`]: windows resampled at other
+//! speeds, noise and drift on the reference positions), off by default,
+//! changes what an epoch trains on and what its loss and top-1 mean.
+//!
 //! A run folder holds `model.{safetensors,json}` (final), `checkpoint/`
 //! (weights, Adam moments and trainer state, written every
 //! `checkpoint_every` epochs and at the end), `train_log.csv` and `run.json`.
 //! A run resumes from `checkpoint/` and continues bit-for-bit as the
 //! uninterrupted run would on the same machine and thread count.
 
+use crate::augment::{self, Augment, Stream};
 use crate::checkpoint::{self, CheckpointMeta, Preprocess, Versions};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::network::{Frames, Model, Windows};
 use crate::optim::{Adam, AdamParams, Plateau, PlateauParams};
+use crate::positions::PositionTransform;
 use crate::windows::{check_tw, n_windows};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -26,6 +32,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{nn, Device, Kind, Tensor};
+
+/// Held while a trainer seeds libtorch and draws its initial weights.
+static WEIGHT_INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Which implementation runs the network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
@@ -57,6 +66,10 @@ pub struct TrainParams {
     pub checkpoint_every: u64,
     /// Implementation.
     pub engine: Engine,
+    /// Training-time augmentation (off by default; left out of the JSON
+    /// records when off, so they read as before it existed).
+    #[serde(default, skip_serializing_if = "Augment::is_off")]
+    pub augment: Augment,
 }
 
 impl Default for TrainParams {
@@ -70,6 +83,7 @@ impl Default for TrainParams {
             seed: 0,
             checkpoint_every: 50,
             engine: Engine::Fast,
+            augment: Augment::default(),
         }
     }
 }
@@ -113,7 +127,7 @@ impl TrainParams {
                 "must be at least 1 (omit it for full batch)",
             ));
         }
-        Ok(())
+        self.augment.check()
     }
 }
 
@@ -156,6 +170,9 @@ pub struct Trainer {
     /// Settings.
     pub params: TrainParams,
     frames: Frames,
+    /// Raw reference positions and their fitted transform, for augmentation
+    /// that perturbs positions.
+    raw_positions: Option<(ndarray::Array2<f64>, PositionTransform)>,
     labels: Tensor,
     opt: Adam,
     sched: Plateau,
@@ -166,8 +183,64 @@ pub struct Trainer {
 impl Trainer {
     /// Seeds libtorch, creates the network for `frames` and the optimiser.
     /// `frames` must already be preprocessed (see [`Preprocess::frames`]).
+    /// Augmentation that perturbs positions needs [`Trainer::with_positions`].
     pub fn new(cfg: Config, params: TrainParams, frames: Frames, device: Device) -> Result<Self> {
+        Self::with_positions(cfg, params, frames, None, device)
+    }
+
+    /// [`Trainer::new`] with the reference's raw positions `[N × 2]` and the
+    /// transform fitted on them (the one that made `frames.positions`), which
+    /// `--augment-noise` / `--augment-drift` perturb before transforming.
+    pub fn with_positions(
+        cfg: Config,
+        params: TrainParams,
+        frames: Frames,
+        raw_positions: Option<(ndarray::ArrayView2<f32>, &PositionTransform)>,
+        device: Device,
+    ) -> Result<Self> {
         params.check(frames.n)?;
+        let raw_positions = match (params.augment.perturbs_positions(), raw_positions) {
+            (false, _) => None,
+            (true, _) if !cfg.inputs.positions() => {
+                return Err(Error::param(
+                    augment_position_flag(&params.augment),
+                    augment_position_value(&params.augment),
+                    format!(
+                        "perturbs positions, but this model sees none (inputs {:?})",
+                        cfg.inputs
+                    ),
+                ))
+            }
+            (true, None) => {
+                return Err(Error::param(
+                    augment_position_flag(&params.augment),
+                    augment_position_value(&params.augment),
+                    "needs the reference's raw positions (Trainer::with_positions)",
+                ))
+            }
+            (true, Some((p, t))) => {
+                if p.nrows() != frames.n || p.ncols() != 2 {
+                    return Err(Error::Mismatch {
+                        what: "raw reference positions".into(),
+                        expected: format!("[{}, 2]", frames.n),
+                        got: format!("{:?}", p.shape()),
+                    });
+                }
+                let p = p.mapv(f64::from);
+                let a = &params.augment;
+                if a.unit == augment::Unit::Steps && a.noise != 0.0 {
+                    let s = spl_core::perturb::mean_step(p.view());
+                    if !(s.is_finite() && s > 0.0) {
+                        return Err(Error::param(
+                            "--augment-unit",
+                            "steps",
+                            format!("the reference positions' mean step is {s}, so σ in steps has no size"),
+                        ));
+                    }
+                }
+                Some((p, t.clone()))
+            }
+        };
         let places = n_windows(frames.n, params.tw);
         if cfg.n_places != places {
             return Err(Error::Mismatch {
@@ -180,9 +253,16 @@ impl Trainer {
         // (SPEC §9); binaries flush them in `spl_torch::init`, this covers
         // library users on this thread.
         spl_torch::flush_denormals();
-        tch::manual_seed(params.seed as i64);
-        let vs = nn::VarStore::new(device);
-        let model = Model::new(&vs.root(), cfg)?;
+        // libtorch's generator is process-wide: seeding and drawing the
+        // initial weights under one lock keeps trainers built on several
+        // threads at once (tests, a job pool) from drawing each other's numbers.
+        let (vs, model) = {
+            let _init = WEIGHT_INIT.lock().unwrap_or_else(|e| e.into_inner());
+            tch::manual_seed(params.seed as i64);
+            let vs = nn::VarStore::new(device);
+            let model = Model::new(&vs.root(), cfg)?;
+            (vs, model)
+        };
         model.check_frames(&frames, "reference")?;
         let frames = frames.to_device(device);
         let labels = Tensor::arange(places as i64, (Kind::Int64, device));
@@ -194,6 +274,7 @@ impl Trainer {
             model,
             params,
             frames,
+            raw_positions,
             labels,
             opt,
             sched,
@@ -206,9 +287,22 @@ impl Trainer {
         self.opt.params.lr
     }
 
-    fn batches(&self) -> Vec<Windows> {
+    /// This epoch's batches: windows and their labels (classes).
+    fn batches(&self) -> Vec<(Windows, Tensor)> {
         let places = self.labels.size()[0] as usize;
-        match self.params.batch_size {
+        let labels_of = |w: &Windows| {
+            let starts = Tensor::from_slice(&w.starts()).to_device(self.model.device());
+            self.labels.index_select(0, &starts)
+        };
+        let batch_rng = || {
+            rand::rngs::StdRng::seed_from_u64(
+                self.params.seed ^ (self.epoch + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            )
+        };
+        if let Some(speed) = self.params.augment.speed {
+            return self.augmented_batches(places, speed, batch_rng());
+        }
+        let windows = match self.params.batch_size {
             None => vec![Windows::Range {
                 first: 0,
                 count: places,
@@ -219,33 +313,96 @@ impl Trainer {
             }],
             Some(bs) => {
                 let mut order: Vec<i64> = (0..places as i64).collect();
-                let mut rng = rand::rngs::StdRng::seed_from_u64(
-                    self.params.seed ^ (self.epoch + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-                );
-                order.shuffle(&mut rng);
+                order.shuffle(&mut batch_rng());
                 order
                     .chunks(bs)
                     .map(|c| Windows::Starts(c.to_vec()))
                     .collect()
             }
-        }
+        };
+        windows
+            .into_iter()
+            .map(|w| {
+                let l = labels_of(&w);
+                (w, l)
+            })
+            .collect()
+    }
+
+    /// The plain windows of every class followed by one window per class
+    /// resampled at a random speed (see [`crate::augment`]): `2P` windows,
+    /// in one batch or shuffled into mini-batches.
+    fn augmented_batches(
+        &self,
+        places: usize,
+        speed: [f64; 2],
+        mut order_rng: rand::rngs::StdRng,
+    ) -> Vec<(Windows, Tensor)> {
+        let tw = self.params.tw;
+        let mut rng = augment::epoch_rng(self.params.seed, self.epoch + 1, Stream::Speed);
+        let mut idx: Vec<i64> = (0..places as i64).flat_map(|k| k..k + tw as i64).collect();
+        idx.extend(augment::resampled_windows(places, tw, speed, &mut rng));
+        let labels: Vec<i64> = (0..2 * places as i64).map(|i| i % places as i64).collect();
+        let total = 2 * places;
+        let order: Vec<usize> = match self.params.batch_size {
+            Some(bs) if bs < total => {
+                let mut o: Vec<usize> = (0..total).collect();
+                o.shuffle(&mut order_rng);
+                o
+            }
+            _ => (0..total).collect(),
+        };
+        let bs = self.params.batch_size.unwrap_or(total).min(total);
+        order
+            .chunks(bs)
+            .map(|c| {
+                let wi: Vec<i64> = c
+                    .iter()
+                    .flat_map(|&w| idx[w * tw..(w + 1) * tw].iter().copied())
+                    .collect();
+                let li: Vec<i64> = c.iter().map(|&w| labels[w]).collect();
+                (
+                    Windows::Frames { idx: wi, tw },
+                    Tensor::from_slice(&li).to_device(self.model.device()),
+                )
+            })
+            .collect()
+    }
+
+    /// This epoch's frames when positions are perturbed: the raw positions
+    /// with a fresh realisation of drift and noise, transformed as usual.
+    fn perturbed_frames(&self) -> Option<Frames> {
+        let (raw, transform) = self.raw_positions.as_ref()?;
+        let mut rng = augment::epoch_rng(self.params.seed, self.epoch + 1, Stream::Positions);
+        let p = self
+            .params
+            .augment
+            .perturbation()
+            .perturb_positions(raw.view(), &mut rng)
+            .mapv(|x| x as f32);
+        let t = checkpoint::array_to_tensor(transform.apply(p.view()).view());
+        Some(Frames {
+            descriptors: self.frames.descriptors.as_ref().map(|d| d.shallow_clone()),
+            positions: Some(t.to_device(self.model.device())),
+            n: self.frames.n,
+        })
     }
 
     /// Logits for a batch of windows with the configured path; for a subset
     /// of windows, only the frames those windows touch are multiplied.
-    fn logits(&self, w: &Windows) -> Tensor {
+    fn logits(&self, frames: &Frames, w: &Windows) -> Tensor {
         let tw = self.params.tw;
         match (self.params.engine, w) {
-            (Engine::Reference, _) => self.model.forward_reference(&self.frames, w, tw),
-            (Engine::Fast, Windows::Range { .. }) => self.model.forward(&self.frames, w, tw),
+            (Engine::Reference, _) => self.model.forward_reference(frames, w, tw),
+            (Engine::Fast, Windows::Range { .. }) => self.model.forward(frames, w, tw),
             (Engine::Fast, Windows::Starts(starts)) => {
-                let mut used = vec![false; self.frames.n];
+                let mut used = vec![false; frames.n];
                 for &k in starts {
                     for s in 0..tw {
                         used[k as usize + s] = true;
                     }
                 }
-                let mut pos = vec![0i64; self.frames.n];
+                let mut pos = vec![0i64; frames.n];
                 let mut frames_used = Vec::new();
                 for (f, &u) in used.iter().enumerate() {
                     if u {
@@ -254,10 +411,34 @@ impl Trainer {
                     }
                 }
                 let idx = Tensor::from_slice(&frames_used).to_device(self.model.device());
-                let sub = self.frames.select(&idx);
+                let sub = frames.select(&idx);
                 // Windows are runs of consecutive frames, so their frames stay
                 // consecutive in the compacted table.
                 let local = Windows::Starts(starts.iter().map(|&k| pos[k as usize]).collect());
+                self.model.forward(&sub, &local, tw)
+            }
+            (Engine::Fast, Windows::Frames { idx, tw: t }) => {
+                let mut used = vec![false; frames.n];
+                for &f in idx {
+                    used[f as usize] = true;
+                }
+                let mut pos = vec![0i64; frames.n];
+                let mut frames_used = Vec::new();
+                for (f, &u) in used.iter().enumerate() {
+                    if u {
+                        pos[f] = frames_used.len() as i64;
+                        frames_used.push(f as i64);
+                    }
+                }
+                if frames_used.len() == frames.n {
+                    return self.model.forward(frames, w, tw);
+                }
+                let sel = Tensor::from_slice(&frames_used).to_device(self.model.device());
+                let sub = frames.select(&sel);
+                let local = Windows::Frames {
+                    idx: idx.iter().map(|&f| pos[f as usize]).collect(),
+                    tw: *t,
+                };
                 self.model.forward(&sub, &local, tw)
             }
         }
@@ -270,11 +451,11 @@ impl Trainer {
         let mut loss_sum = 0.0;
         let mut correct = 0.0;
         let mut count = 0.0;
-        for w in self.batches() {
-            let starts = Tensor::from_slice(&w.starts()).to_device(self.model.device());
-            let labels = self.labels.index_select(0, &starts);
+        let perturbed = self.perturbed_frames();
+        let frames = perturbed.as_ref().unwrap_or(&self.frames);
+        for (w, labels) in self.batches() {
             self.opt.zero_grad();
-            let logits = self.logits(&w);
+            let logits = self.logits(frames, &w);
             let loss = logits.cross_entropy_for_logits(&labels);
             loss.backward();
             self.opt.step();
@@ -452,7 +633,9 @@ impl TrainRun {
         let mut cfg = self.config.clone();
         cfg.n_places = n_windows(frames.n, self.params.tw);
         let n = frames.n;
-        let mut trainer = Trainer::new(cfg.clone(), self.params.clone(), frames, device)?;
+        let raw = positions.map(|p| (p, &self.preprocess.positions));
+        let mut trainer =
+            Trainer::with_positions(cfg.clone(), self.params.clone(), frames, raw, device)?;
         if self.force {
             for f in RUN_FILES {
                 let p = self.out.join(f);
@@ -469,6 +652,19 @@ impl TrainRun {
         let mut fp_params = training.clone();
         for k in ["epochs", "checkpoint_every"] {
             fp_params.as_object_mut().map(|o| o.remove(k));
+        }
+        if self.params.augment.perturbs_positions() {
+            // What one unit of σ came to (the reference's mean step for
+            // `steps`), for the record.
+            let step = positions.map(|p| spl_core::perturb::mean_step(p.mapv(f64::from).view()));
+            let scale = match self.params.augment.unit {
+                crate::augment::Unit::Native => Some(1.0),
+                crate::augment::Unit::Steps => step,
+            };
+            training["augment_resolved"] = serde_json::json!({
+                "reference_mean_step": step,
+                "noise_native_units": scale.map(|s| s * self.params.augment.noise),
+            });
         }
         let fingerprint = serde_json::json!({
             "config": cfg,
@@ -569,4 +765,22 @@ pub fn read_log(path: &Path) -> Result<Vec<EpochLog>> {
         });
     }
     Ok(out)
+}
+
+/// The flag named in an error about position augmentation.
+fn augment_position_flag(a: &Augment) -> &'static str {
+    if a.noise != 0.0 {
+        "--augment-noise"
+    } else {
+        "--augment-drift"
+    }
+}
+
+/// Its value.
+fn augment_position_value(a: &Augment) -> f64 {
+    if a.noise != 0.0 {
+        a.noise
+    } else {
+        a.drift
+    }
 }

@@ -5,8 +5,8 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_model::optim::{AdamParams, PlateauParams};
 use spl_model::{
-    Arch, Config, Engine, Inputs, PositionMode, PositionTransform, Preprocess, TrainParams,
-    TrainRun,
+    Arch, Augment, Config, Engine, Inputs, PositionMode, PositionTransform, Preprocess,
+    TrainParams, TrainRun,
 };
 use std::path::PathBuf;
 
@@ -22,6 +22,12 @@ enum Monitor {
 /// Train SPL or the DeepSeqSLAM baseline by BPTT on precomputed descriptors of
 /// a reference traversal. Writes model.{safetensors,json}, checkpoint/,
 /// train_log.csv and run.json into --out.
+///
+/// The --augment-* options train for queries whose positions and speed are
+/// not the reference's (resampled windows, noisy and drifting positions).
+/// All are off by default (the paper's setting, trained exactly as without
+/// them); their draws are seeded from --seed and the epoch number, so
+/// --resume continues exactly, and they are recorded in model.json and run.json.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -85,6 +91,31 @@ struct Args {
     /// Checkpoint every this many epochs (0: only at the end).
     #[arg(long, default_value_t = 50)]
     checkpoint_every: u64,
+    /// Augmentation (off by default): each epoch also trains one window per
+    /// class resampled at a speed drawn uniformly in [MIN, MAX] frames per
+    /// step (e.g. 0.5,2): the window still ends at its class's frame, its
+    /// earlier steps repeat frames (speed < 1) or skip them (> 1); windows
+    /// that would start before frame 0 are clamped there. An epoch then
+    /// trains the plain windows and the resampled ones (twice as many), in
+    /// one batch or shuffled into --batch-size batches; the logged loss and
+    /// top-1 are over all of them.
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_speed)]
+    augment_speed: Option<[f64; 2]>,
+    /// Augmentation: σ of Gaussian noise added to the reference positions
+    /// each epoch (fresh noise per epoch, raw positions before the
+    /// standardisation; descriptors unchanged), in --augment-unit units. 0 = off.
+    #[arg(long, value_name = "SIGMA", default_value_t = 0.0)]
+    augment_noise: f64,
+    /// Augmentation: odometry-like drift added to the reference positions each
+    /// epoch, a random walk whose per-frame increments have std RATE × that
+    /// frame's step length (dimensionless). 0 = off.
+    #[arg(long, value_name = "RATE", default_value_t = 0.0)]
+    augment_drift: f64,
+    /// Unit of --augment-noise: `native` (the positions' own units) or
+    /// `steps` (multiples of the reference's mean inter-frame step, for
+    /// synthetic positions).
+    #[arg(long, value_name = "UNIT", default_value = "native", value_parser = parse_unit)]
+    augment_unit: spl_model::augment::Unit,
     /// Implementation: fast (per-frame input products) or reference (nn::lstm).
     #[arg(long, value_enum, default_value_t = Engine::Fast)]
     engine: Engine,
@@ -103,6 +134,20 @@ struct Args {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `MIN,MAX` → `[MIN, MAX]` (the range itself is checked with the other parameters).
+fn parse_speed(s: &str) -> std::result::Result<[f64; 2], String> {
+    let bad = || format!("expected MIN,MAX (two numbers, e.g. 0.5,2), got {s:?}");
+    let (lo, hi) = s.split_once(',').ok_or_else(bad)?;
+    let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+    let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+    Ok([lo, hi])
+}
+
+/// `native` | `steps`.
+fn parse_unit(s: &str) -> std::result::Result<spl_model::augment::Unit, String> {
+    s.parse().map_err(|e: spl_core::Error| e.to_string())
 }
 
 fn main() {
@@ -163,6 +208,12 @@ fn run(a: Args) -> Result<()> {
         seed: a.seed,
         checkpoint_every: a.checkpoint_every,
         engine: a.engine,
+        augment: Augment {
+            speed: a.augment_speed,
+            noise: a.augment_noise,
+            drift: a.augment_drift,
+            unit: a.augment_unit,
+        },
     };
     let mut inputs = serde_json::json!({
         "reference": a.reference,

@@ -219,3 +219,117 @@ fn bad_inputs_fail_before_training_with_clear_errors() {
         .unwrap());
     assert!(e.contains("wide.npy") && e.contains("8"), "{e}");
 }
+
+#[test]
+fn augmented_training_resumes_bit_for_bit_and_is_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (d, p) = write_inputs(dir);
+    let aug = [
+        "--augment-speed",
+        "0.5,2",
+        "--augment-noise",
+        "0.5",
+        "--augment-unit",
+        "steps",
+        "--augment-drift",
+        "0.05",
+    ];
+    ok(train(dir, &d, &p, "full", &aug));
+    let split: Vec<&str> = aug.iter().copied().chain(["--epochs", "3"]).collect();
+    ok(train(dir, &d, &p, "split", &split));
+    let resume: Vec<&str> = aug.iter().copied().chain(["--resume"]).collect();
+    ok(train(dir, &d, &p, "split", &resume));
+    let a = std::fs::read(dir.join("full/model.safetensors")).unwrap();
+    let b = std::fs::read(dir.join("split/model.safetensors")).unwrap();
+    assert!(
+        a == b,
+        "resumed augmented run differs from the uninterrupted one"
+    );
+    let la = std::fs::read_to_string(dir.join("full/train_log.csv")).unwrap();
+    let lb = std::fs::read_to_string(dir.join("split/train_log.csv")).unwrap();
+    let losses = |l: &str| -> Vec<String> {
+        l.lines()
+            .skip(1)
+            .map(|r| r.split(',').take(4).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert_eq!(losses(&la), losses(&lb));
+
+    // Recorded in the checkpoint sidecar, and part of the resume fingerprint.
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("full/model.json")).unwrap())
+            .unwrap();
+    let t = &meta["training"];
+    assert_eq!(t["augment"]["speed"], serde_json::json!([0.5, 2.0]));
+    assert_eq!(t["augment"]["noise"], 0.5);
+    assert_eq!(t["augment"]["drift"], 0.05);
+    assert_eq!(t["augment"]["unit"], "steps");
+    let step = t["augment_resolved"]["reference_mean_step"]
+        .as_f64()
+        .unwrap();
+    assert!(step > 0.0, "{t}");
+    let e = err(train(
+        dir,
+        &d,
+        &p,
+        "split",
+        &["--resume", "--augment-noise", "0.6", "--epochs", "8"],
+    ));
+    assert!(e.contains("cannot resume"), "{e}");
+
+    // The same seed without augmentation trains other weights, and its
+    // sidecar has no augmentation entry (reads as before the option existed).
+    ok(train(dir, &d, &p, "plain", &[]));
+    let c = std::fs::read(dir.join("plain/model.safetensors")).unwrap();
+    assert!(a != c, "augmentation changed nothing");
+    let plain: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("plain/model.json")).unwrap())
+            .unwrap();
+    assert!(plain["training"].get("augment").is_none(), "{plain}");
+    assert!(
+        plain["training"].get("augment_resolved").is_none(),
+        "{plain}"
+    );
+}
+
+#[test]
+fn invalid_augmentation_fails_naming_the_flag_and_value() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (d, p) = write_inputs(dir);
+    for (flags, needle) in [
+        (&["--augment-speed", "2,0.5"][..], "--augment-speed = 2,0.5"),
+        (&["--augment-speed=-1,2"][..], "--augment-speed = -1,2"),
+        (&["--augment-speed", "fast"][..], "MIN,MAX"),
+        (&["--augment-noise=-1"][..], "--augment-noise = -1"),
+        (&["--augment-drift", "NaN"][..], "--augment-drift = NaN"),
+        (&["--augment-unit", "metres"][..], "metres"),
+        (
+            &["--augment-noise", "1", "--inputs", "descriptors"][..],
+            "--augment-noise = 1",
+        ),
+    ] {
+        let e = err(train(dir, &d, &p, "bad", flags));
+        assert!(e.contains(needle), "{flags:?}: {e}");
+        assert!(!dir.join("bad").join("checkpoint").exists(), "{flags:?}");
+    }
+    // A route that does not move has no step to measure σ in.
+    let still = dir.join("still.csv");
+    std::fs::write(&still, "1,1\n".repeat(N)).unwrap();
+    let e = err(train(
+        dir,
+        &d,
+        &still,
+        "bad",
+        &[
+            "--augment-noise",
+            "1",
+            "--augment-unit",
+            "steps",
+            "--position-mode",
+            "deepseqslam",
+        ],
+    ));
+    assert!(e.contains("--augment-unit = steps"), "{e}");
+}

@@ -1,6 +1,7 @@
 //! The one integration-test binary of spl-model: golden tests against
 //! PyTorch, the binaries end to end, and training on real route data.
 
+mod augment;
 mod cli;
 mod golden;
 mod real_data;

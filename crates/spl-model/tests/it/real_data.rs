@@ -142,6 +142,7 @@ fn run(
         seed: 0,
         checkpoint_every: 0,
         engine: Engine::Fast,
+        augment: Default::default(),
     };
     let rf = pre.frames(&cfg, r, Some(pos), "day_right").unwrap();
     let mut t = Trainer::new(cfg.clone(), p, rf, Device::Cpu).unwrap();
