@@ -95,7 +95,8 @@ pub struct Rendered {
 }
 
 /// Colours for methods, in order: Okabe–Ito (colour-blind-safe), then
-/// Paul Tol's muted scheme, so up to 16 series get distinct colours.
+/// colours from Paul Tol's muted scheme and a grey, so up to 16 series get
+/// distinct colours.
 const COLOURS: [RGBColor; 16] = [
     RGBColor(213, 94, 0),
     RGBColor(0, 114, 178),
@@ -106,13 +107,13 @@ const COLOURS: [RGBColor; 16] = [
     RGBColor(0, 0, 0),
     RGBColor(240, 228, 66),
     RGBColor(51, 34, 136),
-    RGBColor(136, 204, 238),
-    RGBColor(68, 170, 153),
     RGBColor(17, 119, 51),
-    RGBColor(153, 153, 51),
-    RGBColor(204, 102, 119),
     RGBColor(136, 34, 85),
+    RGBColor(153, 153, 51),
+    RGBColor(68, 170, 153),
     RGBColor(170, 68, 153),
+    RGBColor(221, 204, 119),
+    RGBColor(119, 119, 119),
 ];
 
 fn colour(i: usize) -> RGBColor {
@@ -142,6 +143,9 @@ pub struct LineChart {
     pub log_x: bool,
     /// Draw a marker at every point.
     pub markers: bool,
+    /// Put the legend in the upper right corner instead of the lower right
+    /// (for curves that fall from left to right).
+    pub legend_upper: bool,
     pub series: Vec<(String, Vec<(f64, f64)>)>,
 }
 
@@ -229,7 +233,11 @@ fn draw_line_chart<DB: DrawingBackend>(
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(if c.legend_upper {
+            SeriesLabelPosition::UpperRight
+        } else {
+            SeriesLabelPosition::LowerRight
+        })
         .label_font((FAMILY, 16))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
@@ -351,6 +359,7 @@ pub fn pr_chart(report: &Report) -> LineChart {
         y_range: (0.0, 1.02),
         log_x: false,
         markers: false,
+        legend_upper: false,
         series: ev
             .methods
             .iter()
@@ -394,6 +403,7 @@ pub fn auc_vs_tolerance_chart(report: &Report) -> LineChart {
         y_range: (0.0, 1.02),
         log_x: false,
         markers: false,
+        legend_upper: false,
         series: ev
             .methods
             .iter()
@@ -451,6 +461,7 @@ pub fn auc_vs_tw_chart(points: &[Point], caption: Vec<String>) -> LineChart {
         y_range: (0.0, 1.02),
         log_x: false,
         markers: true,
+        legend_upper: false,
         series: point_series(points),
     }
 }
@@ -472,6 +483,7 @@ pub fn auc_vs_level_chart(
         y_range: (0.0, 1.02),
         log_x: false,
         markers: true,
+        legend_upper: true,
         series: point_series(points),
     }
 }
@@ -496,6 +508,7 @@ pub fn auc_vs_latency_chart(points: &[Point], caption: Vec<String>) -> Result<Li
         y_range: (0.0, 1.02),
         log_x: true,
         markers: true,
+        legend_upper: false,
         series: point_series(points),
     })
 }
