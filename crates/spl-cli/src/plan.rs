@@ -332,6 +332,45 @@ const MODELS: [(&str, &str, &str); 4] = [
     ("SPL-positions-only", "spl", "positions"),
 ];
 
+/// How far the query season's GPS is from the reference season's at the
+/// same (synchronised) frame: the positional input the learned models get on
+/// Nordland. Median distance, and the median lag to the nearest reference
+/// position, in frames.
+fn gps_disagreement(reference: &ndarray::Array2<f64>, query: &ndarray::Array2<f64>) -> String {
+    let n = reference.nrows().min(query.nrows());
+    let dist = |a: ndarray::ArrayView1<f64>, b: ndarray::ArrayView1<f64>| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+    };
+    let median = |mut v: Vec<f64>| -> f64 {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let same: Vec<f64> = (0..n)
+        .map(|j| dist(reference.row(j), query.row(j)))
+        .collect();
+    let within = |m: f64| same.iter().filter(|&&d| d <= m).count() as f64 / n.max(1) as f64;
+    // Lag to the nearest reference position, on every 10th query frame.
+    let lags: Vec<f64> = (0..n)
+        .step_by(10)
+        .map(|j| {
+            let best = (0..n)
+                .min_by(|&a, &b| {
+                    dist(reference.row(a), query.row(j))
+                        .total_cmp(&dist(reference.row(b), query.row(j)))
+                })
+                .unwrap_or(j);
+            (best as f64 - j as f64).abs()
+        })
+        .collect();
+    format!(
+        "Nordland GPS as the learned models' positional input: the winter log at frame j lies a median {:.1} km from the summer log at the same frame ({:.0} % of frames within 200 m, {:.0} % within 1 km); the nearest summer position is a median {:.0} frames away from j (measured here on the row-aligned logs). The frames are synchronised across seasons (ground truth j ↔ j), the per-second GPS logs are not: the query's positions point tens of frames away from its place, so on Nordland positions mislead SPL/BL rather than help them",
+        median(same.clone()) / 1000.0,
+        100.0 * within(200.0),
+        100.0 * within(1000.0),
+        median(lags)
+    )
+}
+
 /// The robustness-trained SPL models (issue 7), trained on Gardens Point
 /// day_left for the sweeps: label and the `spl-train` options.
 const ROBUST_GP: [(&str, &[&str]); 2] = [
@@ -688,6 +727,14 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
             proj.lat0,
             proj.lon0
         ));
+        let pm: Vec<ndarray::Array2<f64>> = raw
+            .iter()
+            .filter_map(|t| t.positions.as_ref())
+            .map(|p| p.to_metres(&proj).map(|p| p.data))
+            .collect::<std::result::Result<_, _>>()?;
+        if let [sp, wp] = &pm[..] {
+            plan.data.push(gps_disagreement(sp, wp));
+        }
         let px = ws.stage(
             "pixels-nordland",
             json!({"version": crate::pixels::VERSION, "summer": su.images_sha, "winter": wi.images_sha}),
@@ -1016,5 +1063,42 @@ fn skipped(plan: &mut Plan, s: &Settings) {
             what: "Table VI on a 35,768-frame route".into(),
             why: "not run by default (it takes longer than the 30-minute budget on 2 cores and writes 5 GB score matrices); run `spl reproduce --full`".into(),
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gps_disagreement;
+    use ndarray::Array2;
+
+    /// A straight track, 100 m per frame.
+    fn track(n: usize, shift: f64) -> Array2<f64> {
+        Array2::from_shape_fn((n, 2), |(i, c)| {
+            if c == 0 {
+                (i as f64 + shift) * 100.0
+            } else {
+                0.0
+            }
+        })
+    }
+
+    #[test]
+    fn gps_disagreement_measures_distance_and_lag_in_frames() {
+        let r = track(200, 0.0);
+        let same = gps_disagreement(&r, &r);
+        assert!(
+            same.contains("median 0.0 km")
+                && same.contains("100 % of frames within 200 m")
+                && same.contains("median 0 frames away"),
+            "{same}"
+        );
+        // The query's GPS lags 30 frames (3 km) behind its place.
+        let lagged = gps_disagreement(&r, &track(200, -30.0));
+        assert!(
+            lagged.contains("median 3.0 km")
+                && lagged.contains("0 % of frames within 200 m")
+                && lagged.contains("median 30 frames away"),
+            "{lagged}"
+        );
     }
 }
