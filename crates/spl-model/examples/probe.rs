@@ -1,12 +1,25 @@
-//! Times the parts of one fast-path training step (development aid).
+//! Where the time of a training epoch and of a streaming step goes
+//! (development aid for docs/benchmarks/model.md).
+//!
+//! usage: probe [frames] [reps] [threads]   (frames 200 = Gardens Point size)
 use spl_model::network::{Frames, Windows};
-use spl_model::{Config, Model};
+use spl_model::optim::{Adam, AdamParams};
+use spl_model::{Config, Model, ScoreKind, Streamer};
 use std::time::Instant;
 use tch::{nn, Device, Kind, Tensor};
 
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
 fn main() {
-    spl_torch::init(spl_torch::DeviceChoice::Cpu, None).unwrap();
-    let n = 200;
+    let arg = |i: usize, d: i64| std::env::args().nth(i).map_or(d, |s| s.parse().unwrap());
+    let n = arg(1, 200);
+    let reps = arg(2, 3) as usize;
+    let threads = std::env::args().nth(3).map(|s| s.parse().unwrap());
+    let (_, rt) = spl_torch::init(spl_torch::DeviceChoice::Cpu, threads).unwrap();
+    eprintln!("threads {}", rt.threads);
+    tch::manual_seed(0);
     let d = Tensor::randn([n, 4096], (Kind::Float, Device::Cpu));
     let d = &d / d.norm_scalaropt_dim(2, [1], true);
     let f = Frames {
@@ -14,41 +27,165 @@ fn main() {
         positions: Some(Tensor::randn([n, 2], (Kind::Float, Device::Cpu)) * 500.0),
         n: n as usize,
     };
+    let p = n - 9;
     let vs = nn::VarStore::new(Device::Cpu);
     let m = Model::new(
         &vs.root(),
         Config {
-            n_places: 191,
+            n_places: p as usize,
             ..Config::default()
         },
     )
     .unwrap();
     let w = Windows::Range {
         first: 0,
-        count: 191,
+        count: p as usize,
     };
-    let labels = Tensor::arange(191, (Kind::Int64, Device::Cpu));
-    for rep in 0..3 {
+    let labels = Tensor::arange(p, (Kind::Int64, Device::Cpu));
+    let mut opt = Adam::new(vs.variables().into_iter().collect(), AdamParams::default());
+    for rep in 0..reps {
+        let t = Instant::now();
+        opt.zero_grad();
+        let t_zero = ms(t);
         let t = Instant::now();
         let g = m.frame_gates(&f);
-        let t1 = t.elapsed().as_secs_f64();
+        let t_gates = ms(t);
+        let t = Instant::now();
         let l = m.windows_forward(&g, &w, 10);
-        let t2 = t.elapsed().as_secs_f64();
+        let t_rec = ms(t);
+        let t = Instant::now();
         let loss = l.cross_entropy_for_logits(&labels);
+        let t_ce = ms(t);
+        let t = Instant::now();
         loss.backward();
-        let t3 = t.elapsed().as_secs_f64();
+        let t_bwd = ms(t);
+        let t = Instant::now();
+        opt.step();
+        let t_adam = ms(t);
+        // The trainer's form: gradients straight from the engine.
+        let t = Instant::now();
+        let g = m.frame_gates(&f);
+        let loss = m
+            .windows_forward(&g, &w, 10)
+            .cross_entropy_for_logits(&labels);
+        opt.backward_step(&loss);
+        let t_fused = ms(t);
+        println!("rep {rep}: fast forward + backward_step {t_fused:.1} ms");
+        let t = Instant::now();
+        opt.zero_grad();
         let lr = m
             .forward_reference(&f, &w, 10)
             .cross_entropy_for_logits(&labels);
-        let t4 = t.elapsed().as_secs_f64();
+        let t_rf = ms(t);
+        let t = Instant::now();
         lr.backward();
-        let t5 = t.elapsed().as_secs_f64();
+        let t_rb = ms(t);
         println!(
-            "rep {rep}: fast gates {t1:.3} rec {:.3} bwd {:.3} | ref fwd {:.3} bwd {:.3}",
-            t2 - t1,
-            t3 - t2,
-            t4 - t3,
-            t5 - t4
+            "rep {rep}: fast zero {t_zero:.1} gates {t_gates:.1} rec+head {t_rec:.1} ce {t_ce:.1} bwd {t_bwd:.1} adam {t_adam:.1} | total {:.1} ms || ref fwd {t_rf:.1} bwd {t_rb:.1} (+adam) total {:.1} ms",
+            t_zero + t_gates + t_rec + t_ce + t_bwd + t_adam,
+            t_rf + t_rb + t_adam + t_zero
         );
     }
+
+    // The backward pass in parts: the per-frame products alone, and the
+    // recurrence + head on detached (leaf) gate tables.
+    for rep in 0..reps {
+        opt.zero_grad();
+        let g = m.frame_gates(&f);
+        let r1 = g.first.detach().rand_like();
+        let r2 = g.spl.as_ref().unwrap().detach().rand_like();
+        let loss =
+            (&g.first * &r1).sum(Kind::Float) + (g.spl.as_ref().unwrap() * &r2).sum(Kind::Float);
+        let t = Instant::now();
+        loss.backward();
+        let t_a = ms(t);
+        opt.zero_grad();
+        let gl = spl_model::network::FrameGates {
+            first: g.first.detach().set_requires_grad(true),
+            spl: g.spl.as_ref().map(|t| t.detach().set_requires_grad(true)),
+        };
+        let l = m
+            .windows_forward(&gl, &w, 10)
+            .cross_entropy_for_logits(&labels);
+        let t = Instant::now();
+        l.backward();
+        let t_b = ms(t);
+        println!(
+            "rep {rep}: bwd of per-frame products {t_a:.1} ms, of recurrence+head {t_b:.1} ms"
+        );
+    }
+
+    // Pieces in isolation (no autograd), one step's worth, timed over 20 runs.
+    let time = |name: &str, f: &dyn Fn() -> Tensor| {
+        let _ = f();
+        let t = Instant::now();
+        for _ in 0..20 {
+            let _ = f();
+        }
+        println!("  {name}: {:.3} ms", ms(t) / 20.0);
+    };
+    tch::no_grad(|| {
+        let b = p;
+        let hh = Tensor::randn([b, 512], (Kind::Float, Device::Cpu));
+        let w_t = m.first.w_hh.tr();
+        let gates = Tensor::randn([b, 2048], (Kind::Float, Device::Cpu));
+        let x = Tensor::cat(
+            &[
+                f.descriptors.as_ref().unwrap(),
+                f.positions.as_ref().unwrap(),
+            ],
+            1,
+        );
+        time("input product [N×4098]·[4098×2048]", &|| {
+            x.linear(&m.first.w_ih, Some(&m.first.b_ih))
+        });
+        time("recurrent addmm [B×512]·[512×2048]", &|| {
+            gates.addmm(&hh, &w_t)
+        });
+        let c = Tensor::randn([b, 512], (Kind::Float, Device::Cpu));
+        time("cell (chunk, 3 sigmoid, 2 tanh, 3 mul, add)", &|| {
+            let g = gates.chunk(4, 1);
+            let c2 = g[1].sigmoid() * &c + g[0].sigmoid() * g[2].tanh();
+            g[3].sigmoid() * c2.tanh()
+        });
+        time("head [B×512]·[512×P]", &|| hh.apply(&m.head));
+    });
+
+    // Streaming: one frame at a time, and its parts.
+    let frame = f.narrow(0, 1);
+    let mut st = Streamer::new(&m, 10, ScoreKind::Softmax).unwrap();
+    for i in 0..30 {
+        st.push(&f.narrow(i, 1)).unwrap();
+    }
+    let t = Instant::now();
+    let k = 200.min(n) as usize;
+    for i in 0..k {
+        st.push(&f.narrow(i, 1)).unwrap();
+    }
+    println!("streaming push: {:.3} ms/frame", ms(t) / k as f64);
+    let fz = m.frozen_input_weights();
+    tch::no_grad(|| {
+        time("stream: frame gates (two 1×4096 GEMVs)", &|| {
+            m.frame_gates_frozen(&frame, &fz).first
+        });
+        let h = Tensor::randn([10, 512], (Kind::Float, Device::Cpu));
+        let g = Tensor::randn([10, 2048], (Kind::Float, Device::Cpu));
+        let w_t = m.first.w_hh.tr().contiguous();
+        time("stream: recurrent addmm [10×512]·[512×2048]", &|| {
+            g.addmm(&h, &w_t)
+        });
+        let h1 = Tensor::randn([1, 512], (Kind::Float, Device::Cpu));
+        time("stream: head [1×512]·[512×P] + softmax", &|| {
+            h1.apply(&m.head).softmax(1, Kind::Float)
+        });
+        let big = Tensor::randn([64 << 20], (Kind::Float, Device::Cpu));
+        let t = Instant::now();
+        let s = big.sum(Kind::Float);
+        let el = t.elapsed().as_secs_f64();
+        println!(
+            "  memory read bandwidth (sum over 256 MB): {:.1} GB/s ({})",
+            0.256 / el,
+            s.double_value(&[]).is_finite()
+        );
+    });
 }

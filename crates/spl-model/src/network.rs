@@ -20,11 +20,16 @@
 //! libtorch's fused `lstm` op on `[TW × windows × in]` inputs) multiplies each
 //! frame's 4,096-d input by the input-to-hidden weights TW times. The fast
 //! path computes those products **once per frame** (`[frames × 4H]`, biases
-//! folded in), then runs the recurrence over windows by slicing that table;
-//! only the hidden-to-hidden products (and SPL's `h_env → spl` product, which
-//! depends on the window) are computed per (window, step). Autograd carries
-//! the gradients back through the shared table, so training uses the same
-//! path. Both paths read the same parameter tensors.
+//! folded in), then runs the recurrence over windows by taking each step's
+//! rows from that table; only the hidden-to-hidden products (and SPL's
+//! `h_env → spl` product, which depends on the window) are computed per
+//! (window, step). The env LSTM does not depend on the SPL LSTM, so it runs
+//! first over all steps and SPL's `h_env` product is one `[TW·windows × H]`
+//! product. Autograd carries the gradients back through the shared table, so
+//! training uses the same path; where a form that is cheap forward has a slow
+//! backward pass (slicing the weight or the table per step), training uses
+//! another (see `Lstm::input_product` and `Model::step_rows`). Both paths
+//! read the same parameter tensors.
 
 use crate::config::{Arch, Config};
 use crate::error::{Error, Result};
@@ -79,15 +84,37 @@ impl Lstm {
         self.module.seq_init(x, &st).0
     }
 
-    /// The gates' input part for the columns `cols` of `weight_ih_l0` applied
-    /// to `x` `[rows × cols.len]`, with both biases folded in: `[rows × 4H]`.
+    /// The gates' input part for the columns `col0 .. col0+ncols` of
+    /// `weight_ih_l0` applied to `x` `[rows × ncols]`, with both biases
+    /// folded in: `[rows × 4H]`.
+    ///
+    /// While gradients are recorded, a column block is multiplied as the full
+    /// weight times `x` padded with zero columns: the backward pass of a
+    /// column slice of the weight (zero-filling and copying a full-size
+    /// gradient in a transposed layout) cost ~3× the product itself, the
+    /// padding ~10 % more multiply-adds.
     fn input_product(&self, x: &Tensor, col0: i64, ncols: i64) -> Tensor {
-        let w = if col0 == 0 && ncols == self.w_ih.size()[1] {
-            self.w_ih.shallow_clone()
-        } else {
-            self.w_ih.narrow(1, col0, ncols)
-        };
-        x.linear(&w, Some(&(&self.b_ih + &self.b_hh)))
+        let width = self.w_ih.size()[1];
+        let bias = self.bias();
+        if col0 == 0 && ncols == width {
+            return x.linear(&self.w_ih, Some(&bias));
+        }
+        // (The summed bias requires grad exactly when the weights are
+        // trained and gradients are being recorded.)
+        if bias.requires_grad() {
+            let rows = x.size()[0];
+            let zeros = |n: i64| Tensor::zeros([rows, n], (x.kind(), x.device()));
+            let mut parts = Vec::with_capacity(3);
+            if col0 > 0 {
+                parts.push(zeros(col0));
+            }
+            parts.push(x.shallow_clone());
+            if col0 + ncols < width {
+                parts.push(zeros(width - col0 - ncols));
+            }
+            return Tensor::cat(&parts, 1).linear(&self.w_ih, Some(&bias));
+        }
+        x.linear(&self.w_ih.narrow(1, col0, ncols), Some(&bias))
     }
 
     /// The sum of both biases `[4H]` (the input part of a layer without
@@ -398,58 +425,112 @@ impl Model {
     /// input products are never recomputed per window.
     pub fn windows_forward(&self, gates: &FrameGates, windows: &Windows, tw: usize) -> Tensor {
         let b = windows.len() as i64;
-        // Gathered windows: the frame of every (step, window), `[tw × b]`.
+        let h = self.cfg.hidden as i64;
+        // The frame of every (step, window), time-major `[tw·b]`.
         let idx = match windows {
             Windows::Range { .. } => None,
-            _ => Some(
-                Tensor::from_slice(&windows.step_frames(tw))
-                    .view([tw as i64, b])
-                    .to_device(self.device),
-            ),
-        };
-        let step_rows = |t: &Tensor, s: usize| -> Tensor {
-            if t.size()[0] == 1 {
-                return t.shallow_clone();
-            }
-            match (&idx, windows) {
-                (None, Windows::Range { first, .. }) => t.narrow(0, (*first + s) as i64, b),
-                (Some(i), _) => t.index_select(0, &i.get(s as i64)),
-                _ => unreachable!(),
-            }
+            _ => Some(Tensor::from_slice(&windows.step_frames(tw)).to_device(self.device)),
         };
         let w_hh1 = self.first.w_hh.tr();
-        let spl_w = self.spl.as_ref().map(|spl| {
-            (
-                spl.w_ih.narrow(1, 0, self.cfg.hidden as i64).tr(),
-                spl.w_hh.tr(),
-            )
-        });
-        let mut h1: Option<Tensor> = None;
+        // First (env or baseline) LSTM over all steps.
+        let rows1 = self.step_rows(&gates.first, windows, idx.as_ref(), tw);
+        let mut hs = Vec::with_capacity(tw);
         let mut c1: Option<Tensor> = None;
+        for (s, g_in) in rows1.into_iter().enumerate() {
+            let g = match s {
+                0 => g_in,
+                _ => g_in.addmm(&hs[s - 1], &w_hh1),
+            };
+            let (hn, cn) = cell(&g, c1.as_ref());
+            hs.push(hn);
+            c1 = Some(cn);
+        }
+        let (Some(spl), Some(gs)) = (&self.spl, &gates.spl) else {
+            return hs[tw - 1].apply(&self.head);
+        };
+        // SPL LSTM: the env LSTM does not depend on it, so its `h_env` part
+        // is one product over all steps `[tw·b × H]·[H × 4H]`; only the
+        // recurrent product stays per step.
+        let h_env = Tensor::cat(&hs, 0);
+        let w_x = spl.w_ih.narrow(1, 0, h).tr();
+        let per_frame = gs.size()[0] != 1;
+        let x2: Vec<Tensor> = if per_frame && gs.requires_grad() {
+            self.gather_rows(gs, windows, idx.as_ref(), tw)
+                .addmm(&h_env, &w_x)
+                .split(b, 0)
+        } else if per_frame {
+            let prod = h_env.mm(&w_x).split(b, 0);
+            let rows = self.step_rows(gs, windows, idx.as_ref(), tw);
+            prod.into_iter().zip(rows).map(|(p, r)| p + r).collect()
+        } else {
+            // Biases only (no descriptors): one `[1 × 4H]` row for every window.
+            gs.addmm(&h_env, &w_x).split(b, 0)
+        };
+        let w_hh2 = spl.w_hh.tr();
         let mut h2: Option<Tensor> = None;
         let mut c2: Option<Tensor> = None;
-        for s in 0..tw {
-            let g_in = step_rows(&gates.first, s);
-            let g = match &h1 {
-                Some(h) => g_in.addmm(h, &w_hh1),
-                None => g_in.expand([b, g_in.size()[1]], false),
+        for g_in in x2 {
+            let g = match &h2 {
+                Some(hp) => g_in.addmm(hp, &w_hh2),
+                None => g_in,
             };
-            let (h, c) = cell(&g, c1.as_ref());
-            if let (Some(gs), Some((w_x, w_hh2))) = (&gates.spl, &spl_w) {
-                let g_in2 = step_rows(gs, s);
-                let mut g2 = g_in2.addmm(&h, w_x);
-                if let Some(hp) = &h2 {
-                    g2 = g2.addmm(hp, w_hh2);
-                }
-                let (hn, cn) = cell(&g2, c2.as_ref());
-                h2 = Some(hn);
-                c2 = Some(cn);
-            }
-            h1 = Some(h);
-            c1 = Some(c);
+            let (hn, cn) = cell(&g, c2.as_ref());
+            h2 = Some(hn);
+            c2 = Some(cn);
         }
-        let last = if self.spl.is_some() { h2 } else { h1 }.expect("tw >= 1");
-        last.apply(&self.head)
+        h2.expect("tw >= 1").apply(&self.head)
+    }
+
+    /// The rows of a per-frame table `[N × 4H]` for all (step, window)
+    /// pairs, time-major `[tw·b × 4H]` (a copy).
+    fn gather_rows(
+        &self,
+        table: &Tensor,
+        windows: &Windows,
+        idx: Option<&Tensor>,
+        tw: usize,
+    ) -> Tensor {
+        match (idx, windows) {
+            (Some(i), _) => table.index_select(0, i),
+            (None, Windows::Range { first, count }) => {
+                let i: Vec<i64> = (0..tw)
+                    .flat_map(|s| (first + s) as i64..(first + s + count) as i64)
+                    .collect();
+                table.index_select(0, &Tensor::from_slice(&i).to_device(self.device))
+            }
+            _ => unreachable!("only Range windows come without indices"),
+        }
+    }
+
+    /// A per-frame table's rows for each step, `tw × [b × 4H]` (a `[1 × 4H]`
+    /// table is broadcast as is). While the table is trained the rows are
+    /// gathered once and split (its backward is one scatter); otherwise
+    /// they are slices for [`Windows::Range`] (no copy) and per-step
+    /// gathers for the others. A slice per step would, in the backward
+    /// pass, zero-fill and copy a table-sized gradient at every step.
+    fn step_rows(
+        &self,
+        table: &Tensor,
+        windows: &Windows,
+        idx: Option<&Tensor>,
+        tw: usize,
+    ) -> Vec<Tensor> {
+        let b = windows.len() as i64;
+        if table.size()[0] == 1 {
+            return (0..tw).map(|_| table.shallow_clone()).collect();
+        }
+        if table.requires_grad() {
+            return self.gather_rows(table, windows, idx, tw).split(b, 0);
+        }
+        match (idx, windows) {
+            (None, Windows::Range { first, .. }) => (0..tw)
+                .map(|s| table.narrow(0, (*first + s) as i64, b))
+                .collect(),
+            (Some(i), _) => (0..tw)
+                .map(|s| table.index_select(0, &i.narrow(0, s as i64 * b, b)))
+                .collect(),
+            _ => unreachable!("only Range windows come without indices"),
+        }
     }
 
     /// Fast path over one traversal: logits `[windows × P]`.
@@ -550,6 +631,13 @@ mod tests {
             "{arch:?}/{inputs:?}: outputs differ by {d_out}"
         );
         assert!(a.abs().max().double_value(&[]) > 1e-2, "degenerate outputs");
+        // Without gradients the fast path slices instead of gathering.
+        let c = tch::no_grad(|| m.forward(&f, &windows, tw));
+        let d_ng = (&c - &b).abs().max().double_value(&[]);
+        assert!(
+            d_ng < 1e-5,
+            "{arch:?}/{inputs:?}: no-grad outputs differ by {d_ng}"
+        );
         for ((k, x), (_, y)) in ga.iter().zip(&gb) {
             let dg = (x - y).abs().max().double_value(&[]);
             let scale = y.abs().max().double_value(&[]);

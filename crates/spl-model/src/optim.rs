@@ -70,36 +70,57 @@ impl Adam {
         }
     }
 
-    /// One update from the gradients currently stored in the parameters.
+    /// One update from the gradients currently stored in the parameters
+    /// (after `loss.backward()`). The gradient buffers serve as scratch
+    /// space and hold no gradient afterwards: clear them with
+    /// [`Adam::zero_grad`] before the next backward pass, as always.
     pub fn step(&mut self) {
+        let grads: Vec<Tensor> = self.vars.iter().map(|(_, v)| v.grad()).collect();
+        self.update(grads);
+    }
+
+    /// Back-propagates `loss` to the parameters and takes one step, without
+    /// storing gradients in them: the gradients come back from the autograd
+    /// engine as fresh tensors, so there is no `zero_grad` fill before and
+    /// no accumulation into `.grad` during the backward pass (on SPL's 20M
+    /// parameters each is a full pass over 80 MB).
+    pub fn backward_step(&mut self, loss: &Tensor) {
+        let vars: Vec<&Tensor> = self.vars.iter().map(|(_, v)| v).collect();
+        let grads = Tensor::run_backward(&[loss], &vars, false, false);
+        self.update(grads);
+    }
+
+    /// The update from one gradient per parameter (undefined: no gradient,
+    /// skipped), each used as scratch space.
+    fn update(&mut self, grads: Vec<Tensor>) {
         let p = self.params;
         self.step += 1;
         let t = self.step as i32;
         let bc1 = 1.0 - p.beta1.powi(t);
         let bc2 = 1.0 - p.beta2.powi(t);
         tch::no_grad(|| {
-            for (i, (_, var)) in self.vars.iter_mut().enumerate() {
-                let mut g = var.grad();
+            for (i, ((_, var), mut g)) in self.vars.iter_mut().zip(grads).enumerate() {
                 if !g.defined() {
                     continue;
                 }
                 if p.weight_decay != 0.0 {
                     g = &g + &*var * p.weight_decay;
                 }
-                // In place, with two temporaries per parameter: on a
-                // 20M-parameter SPL the out-of-place form's allocations cost
-                // more than the forward and backward passes.
+                // In place, in the gradient's buffer: 18 passes over the
+                // parameter's size instead of ~27 with temporaries (Adam is
+                // memory-bound; on a 20M-parameter SPL the out-of-place
+                // form cost more than the forward and backward passes).
                 // m ← β1·m + (1−β1)·g (PyTorch's lerp form)
                 let _ = self.m[i].lerp_(&g, 1.0 - p.beta1);
-                // v ← β2·v + (1−β2)·g²
-                let _ = self.v[i].g_mul_scalar_(p.beta2);
-                let _ = self.v[i].addcmul_(&g, &(&g * (1.0 - p.beta2)));
+                // v ← β2·v + (1−β2)·g², as v + (1−β2)·(g² − v)
+                let _ = g.square_();
+                let _ = self.v[i].lerp_(&g, 1.0 - p.beta2);
                 // p ← p − (lr/bc1)·m / (√v/√bc2 + eps)
-                let mut denom = self.v[i].sqrt();
-                let _ = denom.g_div_scalar_(bc2.sqrt());
-                let _ = denom.g_add_scalar_(p.eps);
-                let _ = denom.g_mul_scalar_(-bc1 / p.lr);
-                let _ = var.addcdiv_(&self.m[i], &denom);
+                //   = p + m / ((√v + eps·√bc2) · (−bc1 / (lr·√bc2)))
+                let _ = self.v[i].sqrt_out(&g);
+                let _ = g.g_add_scalar_(p.eps * bc2.sqrt());
+                let _ = g.g_mul_scalar_(-bc1 / (p.lr * bc2.sqrt()));
+                let _ = var.addcdiv_(&self.m[i], &g);
             }
         });
     }
@@ -255,5 +276,48 @@ mod tests {
         assert!((v[0] - (1.0 - 1e-3)).abs() < 1e-6, "{v:?}");
         assert!((v[1] - (-2.0 - 1e-3)).abs() < 1e-6, "{v:?}");
         assert!((v[2] - (3.0 + 1e-3)).abs() < 1e-6, "{v:?}");
+    }
+
+    #[test]
+    fn backward_step_equals_backward_then_step_and_textbook_adam() {
+        let start = [0.5f32, -1.5, 2.0, 0.25];
+        let c = Tensor::from_slice(&[1.0f32, -3.0, 0.5, 2.0]);
+        let params = AdamParams {
+            lr: 0.05,
+            weight_decay: 0.1,
+            ..Default::default()
+        };
+        let run = |fused: bool| {
+            let x = Tensor::from_slice(&start).set_requires_grad(true);
+            let mut opt = Adam::new(vec![("x".into(), x.shallow_clone())], params);
+            for _ in 0..5 {
+                // loss = Σ c·x², gradient 2·c·x
+                let loss = (&x * &x * &c).sum(None);
+                if fused {
+                    opt.backward_step(&loss);
+                } else {
+                    opt.zero_grad();
+                    loss.backward();
+                    opt.step();
+                }
+            }
+            Vec::<f32>::try_from(&x.detach()).unwrap()
+        };
+        let (a, b) = (run(true), run(false));
+        assert_eq!(a, b);
+        // torch.optim.Adam's update, in f64.
+        let cs = [1.0f64, -3.0, 0.5, 2.0];
+        for k in 0..4 {
+            let (mut x, mut m, mut v) = (start[k] as f64, 0.0, 0.0);
+            for t in 1..=5 {
+                let g = 2.0 * cs[k] * x + params.weight_decay * x;
+                m = 0.9 * m + 0.1 * g;
+                v = 0.999 * v + 0.001 * g * g;
+                let bc1 = 1.0 - 0.9f64.powi(t);
+                let bc2 = 1.0 - 0.999f64.powi(t);
+                x -= params.lr / bc1 * m / ((v / bc2).sqrt() + params.eps);
+            }
+            assert!((a[k] as f64 - x).abs() < 1e-6, "x[{k}] = {} vs {x}", a[k]);
+        }
     }
 }

@@ -454,11 +454,9 @@ impl Trainer {
         let perturbed = self.perturbed_frames();
         let frames = perturbed.as_ref().unwrap_or(&self.frames);
         for (w, labels) in self.batches() {
-            self.opt.zero_grad();
             let logits = self.logits(frames, &w);
             let loss = logits.cross_entropy_for_logits(&labels);
-            loss.backward();
-            self.opt.step();
+            self.opt.backward_step(&loss);
             let b = w.len() as f64;
             loss_sum += loss.double_value(&[]) * b;
             correct += logits
