@@ -76,14 +76,33 @@ fn epochs(name: &str, d: &Array2<f32>, engine: Engine, n_epochs: usize) {
     let mut t = Trainer::new(cfg, p, frames(d), Device::Cpu).unwrap();
     t.epoch(); // warm-up
     let mut secs = vec![];
+    let cpu0 = process_cpu_seconds();
     for _ in 0..n_epochs {
         secs.push(t.epoch().seconds);
     }
+    let cpu = (process_cpu_seconds() - cpu0) / n_epochs as f64;
     let mean = secs.iter().sum::<f64>() / secs.len() as f64;
     println!(
         "{}",
-        serde_json::json!({"what": "epoch", "data": name, "frames": n, "windows": n - 9, "engine": engine, "epochs": n_epochs, "seconds_per_epoch": mean, "all": secs})
+        serde_json::json!({"what": "epoch", "data": name, "frames": n, "windows": n - 9, "engine": engine, "epochs": n_epochs, "seconds_per_epoch": mean, "cpu_seconds_per_epoch": cpu, "all": secs})
     );
+}
+
+/// CPU time of this process so far (user + system, all threads), from
+/// `/proc/self/stat` (clock ticks of 10 ms). On a machine shared with other
+/// jobs it does not count the time spent waiting for a core, so with one
+/// thread it is a steadier measure of the work than wall time.
+fn process_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the command name (which is in parentheses), from the
+    // state: utime is the 12th, stime the 13th.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok());
+    match (tick(11), tick(12)) {
+        (Some(u), Some(s)) => (u + s) / 100.0,
+        _ => f64::NAN,
+    }
 }
 
 fn main() {

@@ -27,9 +27,8 @@
 //! first over all steps and SPL's `h_env` product is one `[TW·windows × H]`
 //! product. Autograd carries the gradients back through the shared table, so
 //! training uses the same path; where a form that is cheap forward has a slow
-//! backward pass (slicing the weight or the table per step), training uses
-//! another (see `Lstm::input_product` and `Model::step_rows`). Both paths
-//! read the same parameter tensors.
+//! backward pass (a column slice of a weight), training uses another (see
+//! `Lstm::input_product`). Both paths read the same parameter tensors.
 
 use crate::config::{Arch, Config};
 use crate::error::{Error, Result};
@@ -453,12 +452,7 @@ impl Model {
         // recurrent product stays per step.
         let h_env = Tensor::cat(&hs, 0);
         let w_x = spl.w_ih.narrow(1, 0, h).tr();
-        let per_frame = gs.size()[0] != 1;
-        let x2: Vec<Tensor> = if per_frame && gs.requires_grad() {
-            self.gather_rows(gs, windows, idx.as_ref(), tw)
-                .addmm(&h_env, &w_x)
-                .split(b, 0)
-        } else if per_frame {
+        let x2: Vec<Tensor> = if gs.size()[0] != 1 {
             let prod = h_env.mm(&w_x).split(b, 0);
             let rows = self.step_rows(gs, windows, idx.as_ref(), tw);
             prod.into_iter().zip(rows).map(|(p, r)| p + r).collect()
@@ -481,33 +475,12 @@ impl Model {
         h2.expect("tw >= 1").apply(&self.head)
     }
 
-    /// The rows of a per-frame table `[N × 4H]` for all (step, window)
-    /// pairs, time-major `[tw·b × 4H]` (a copy).
-    fn gather_rows(
-        &self,
-        table: &Tensor,
-        windows: &Windows,
-        idx: Option<&Tensor>,
-        tw: usize,
-    ) -> Tensor {
-        match (idx, windows) {
-            (Some(i), _) => table.index_select(0, i),
-            (None, Windows::Range { first, count }) => {
-                let i: Vec<i64> = (0..tw)
-                    .flat_map(|s| (first + s) as i64..(first + s + count) as i64)
-                    .collect();
-                table.index_select(0, &Tensor::from_slice(&i).to_device(self.device))
-            }
-            _ => unreachable!("only Range windows come without indices"),
-        }
-    }
-
     /// A per-frame table's rows for each step, `tw × [b × 4H]` (a `[1 × 4H]`
-    /// table is broadcast as is). While the table is trained the rows are
-    /// gathered once and split (its backward is one scatter); otherwise
-    /// they are slices for [`Windows::Range`] (no copy) and per-step
-    /// gathers for the others. A slice per step would, in the backward
-    /// pass, zero-fill and copy a table-sized gradient at every step.
+    /// table is broadcast as is): slices for [`Windows::Range`] (no copy),
+    /// per-step gathers for the others. (Gathering all steps at once and
+    /// splitting, whose backward is one scatter instead of a table-sized
+    /// zero-fill per step, measured no faster at Gardens Point or Nordland
+    /// size.)
     fn step_rows(
         &self,
         table: &Tensor,
@@ -518,9 +491,6 @@ impl Model {
         let b = windows.len() as i64;
         if table.size()[0] == 1 {
             return (0..tw).map(|_| table.shallow_clone()).collect();
-        }
-        if table.requires_grad() {
-            return self.gather_rows(table, windows, idx, tw).split(b, 0);
         }
         match (idx, windows) {
             (None, Windows::Range { first, .. }) => (0..tw)
