@@ -680,7 +680,12 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                         cs("ABLE", "able", &["--length", &len], "ABLE"),
                     ],
                     eval_args: args.clone(),
-                    kinds: crate::sweep::kinds("steps", vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0]),
+                    kinds: crate::sweep::kinds(
+                        "steps",
+                        vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
+                        crate::sweep::DRIFT_LEVELS.to_vec(),
+                        crate::sweep::SPEED_LEVELS.to_vec(),
+                    ),
                 };
                 let (st, sw) = crate::sweep::plan(ws, &sweep_tools, &base);
                 plan.stages.extend(st);
@@ -911,7 +916,10 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                 title: "Nordland 0.1 fps summer→winter".into(),
                 query: (px.path("winter.npy"), px.key.clone()),
                 positions: (wi.positions.clone(), wi.positions_sha.clone()),
-                learned: nl_learned,
+                learned: nl_learned
+                    .into_iter()
+                    .filter(|m| m.label != "BL-DeepSeqSLAM")
+                    .collect(),
                 classical_fixed,
                 classical_speed: vec![
                     cs("Pairwise", "pairwise", vec!["--metric".into(), "cosine".into()], "cosine similarity of pixel descriptors"),
@@ -919,7 +927,14 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                     cs("DD", "delta", vec!["--l".into(), "16".into()], "Delta Descriptors, L 16"),
                 ],
                 eval_args: args.clone(),
-                kinds: crate::sweep::kinds("native", vec![0.0, 50.0, 100.0, 200.0, 500.0, 1000.0]),
+                // Fewer levels and models than on Gardens Point: each Nordland
+                // localisation scores 3,576 × 3,567 places.
+                kinds: crate::sweep::kinds(
+                    "native",
+                    vec![0.0, 200.0, 1000.0],
+                    vec![0.0, 0.5, 2.0],
+                    vec![0.5, 1.0, 2.0],
+                ),
             };
             let (st, sw) = crate::sweep::plan(ws, &sweep_tools, &base);
             plan.stages.extend(st);

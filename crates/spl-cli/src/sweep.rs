@@ -63,10 +63,20 @@ impl Kind {
     }
 }
 
+/// Drift rates swept on Gardens Point.
+pub const DRIFT_LEVELS: [f64; 6] = [0.0, 0.1, 0.2, 0.5, 1.0, 2.0];
+/// Speed ratios swept on Gardens Point.
+pub const SPEED_LEVELS: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
+
 /// The three sweeps of an experiment. `noise_unit` is `steps` (synthetic
 /// positions: σ in mean inter-frame steps) or `native` (metres);
 /// `noise_levels` in that unit.
-pub fn kinds(noise_unit: &str, noise_levels: Vec<f64>) -> Vec<Kind> {
+pub fn kinds(
+    noise_unit: &str,
+    noise_levels: Vec<f64>,
+    drift_levels: Vec<f64>,
+    speed_levels: Vec<f64>,
+) -> Vec<Kind> {
     let unit_label = if noise_unit == "steps" {
         "mean inter-frame steps"
     } else {
@@ -88,14 +98,14 @@ pub fn kinds(noise_unit: &str, noise_levels: Vec<f64>) -> Vec<Kind> {
         Kind {
             key: "drift",
             x_label: "query position drift rate (σ of each step's error / step length)".into(),
-            levels: vec![0.0, 0.1, 0.2, 0.5, 1.0, 2.0],
+            levels: drift_levels,
             fixed_args: vec!["--seed".into(), "2".into()],
             resamples: false,
         },
         Kind {
             key: "speed",
             x_label: "query speed / reference speed (±25 % variation, period 50 frames)".into(),
-            levels: vec![0.5, 0.75, 1.0, 1.5, 2.0],
+            levels: speed_levels,
             fixed_args: vec![
                 "--speed-variation".into(),
                 "0.25".into(),
@@ -562,7 +572,12 @@ mod tests {
                 "--query-images".into(),
                 "/q".into(),
             ],
-            kinds: kinds("steps", vec![0.0, 1.0]),
+            kinds: kinds(
+                "steps",
+                vec![0.0, 1.0],
+                DRIFT_LEVELS.to_vec(),
+                SPEED_LEVELS.to_vec(),
+            ),
         }
     }
 
@@ -577,10 +592,15 @@ mod tests {
             eval: "e".into(),
         };
         let (stages, sweeps) = plan(&ws, &tools, &base(&ws));
-        let levels: usize = kinds("steps", vec![0.0, 1.0])
-            .iter()
-            .map(|k| k.levels.len())
-            .sum();
+        let levels: usize = kinds(
+            "steps",
+            vec![0.0, 1.0],
+            DRIFT_LEVELS.to_vec(),
+            SPEED_LEVELS.to_vec(),
+        )
+        .iter()
+        .map(|k| k.levels.len())
+        .sum();
         let count = |prefix: &str| {
             stages
                 .iter()
@@ -627,7 +647,7 @@ mod tests {
 
     #[test]
     fn level_arguments_name_the_perturbation() {
-        let k = kinds("native", vec![0.0, 50.0]);
+        let k = kinds("native", vec![0.0, 50.0], vec![0.0, 1.0], vec![1.0, 2.0]);
         assert_eq!(
             k[0].args(50.0)[..2],
             ["--unit".to_string(), "native".into()]

@@ -82,8 +82,9 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         "eval-nordland-summer-winter",
         "timing-nordland-3576",
         // Query-perturbation sweeps on the real GPS (issue 7).
-        "perturb-nordland-summer-winter-noise-50 ",
+        "perturb-nordland-summer-winter-noise-200 ",
         "localize-nordland-summer-winter-drift-0.5-spl-positions-only",
+        "perturb-nordland-summer-winter-noise-1000 ",
         "match-nordland-summer-winter-speed-2-dd",
         "eval-nordland-summer-winter-speed-0.5 ",
     ] {
