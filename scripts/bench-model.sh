@@ -42,7 +42,7 @@ rs = [json.loads(l) for l in open(sys.argv[1])]
 py = [json.loads(l) for l in open(sys.argv[2])]
 e_gp, e_nl, load_start, threads_env = sys.argv[3], sys.argv[4], sys.argv[5], sys.argv[6]
 cpu = subprocess.run("lscpu | grep 'Model name'", shell=True, capture_output=True, text=True).stdout.split(":", 1)[-1].strip()
-cores = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+cores = subprocess.run(["nproc", "--all"], capture_output=True, text=True).stdout.strip()
 ep = {(r["data"], r["engine"]): r for r in rs + py if r["what"] == "epoch"}
 rt = next(r for r in rs if r["what"] == "runtime")["runtime"]
 pyrt = next(r for r in py if r["what"] == "runtime")
