@@ -109,6 +109,10 @@ struct ReproduceArgs {
     /// robustness-trained SPL models they compare.
     #[arg(long)]
     skip_sweeps: bool,
+    /// Also draw the paper's AUC-against-TW figure on Gardens Point D-L→N-R: SPL and SPL on
+    /// descriptors only trained at each of these TWs (comma-separated, e.g. 1,2,4,6,8,10,12,14,16,18).
+    #[arg(long, value_delimiter = ',', value_name = "TW,...")]
+    tw_sweep: Vec<usize>,
     /// Print the plan (stages, cached or not, skipped experiments) and stop.
     #[arg(long)]
     dry_run: bool,
@@ -133,6 +137,9 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
+    if let Some(tw) = a.tw_sweep.iter().find(|&&t| t == 0) {
+        anyhow::bail!("--tw-sweep {tw}: every TW must be at least 1");
+    }
     let date = spl_cli::utc(start);
     let run = a
         .run
@@ -161,6 +168,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         nordland: !a.skip_nordland,
         timing: !a.skip_timing,
         sweeps: !a.skip_sweeps,
+        tw_sweep: a.tw_sweep.clone(),
     };
     if s.tw < 2 {
         anyhow::bail!("--tw {} must be at least 2", s.tw);

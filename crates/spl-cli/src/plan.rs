@@ -44,6 +44,8 @@ pub struct Settings {
     pub timing: bool,
     /// Query-perturbation sweeps (noise, drift, speed) and the robustness-trained SPL models.
     pub sweeps: bool,
+    /// TWs of the AUC-against-TW figure (empty: not run).
+    pub tw_sweep: Vec<usize>,
 }
 
 /// What a stage does.
@@ -169,6 +171,8 @@ pub struct Plan {
     pub skipped: Vec<Skipped>,
     /// Query-perturbation sweeps.
     pub sweeps: Vec<crate::sweep::Sweep>,
+    /// The AUC-against-TW figure: (label, TW, evaluation stage).
+    pub tw_points: Vec<(String, usize, Stage)>,
     /// Weights id, sha256 and whether they are the paper's.
     pub weights: WeightsInfo,
     /// Data provenance lines.
@@ -620,6 +624,83 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                 phase: 4,
                 cost: 1.0,
             });
+            if !s.tw_sweep.is_empty() && id == "gp-dl-nr" {
+                // The paper's AUC-against-TW figure: SPL and SPL on descriptors
+                // alone, trained on day_left at each TW, localising night_right.
+                for &tw in &s.tw_sweep {
+                    for (label, inputs_kind) in
+                        [("SPL", "both"), ("SPL-descriptors-only", "descriptors")]
+                    {
+                        let targs = vec![
+                            "--inputs".to_string(),
+                            inputs_kind.into(),
+                            "--tw".into(),
+                            tw.to_string(),
+                            "--epochs".into(),
+                            s.gp_epochs.to_string(),
+                            "--seed".into(),
+                            "0".into(),
+                        ];
+                        let tag = format!("{}-tw{tw}", label.to_lowercase());
+                        let tst = ws.stage(
+                            &format!("train-gp-{r}-{tag}"),
+                            json!({"tool": t_train, "descriptors": rst.key, "positions": rin.positions_sha, "args": targs}),
+                        );
+                        plan.stages.push(Planned {
+                            stage: tst.clone(),
+                            action: Action::Train {
+                                descriptors: desc(rst),
+                                positions: rin.positions.clone(),
+                                args: targs,
+                            },
+                            phase: 2,
+                            cost: s.gp_epochs as f64 * tw as f64 / 10.0,
+                        });
+                        let lst = ws.stage(
+                            &format!("localize-{id}-{tag}"),
+                            json!({"tool": t_loc, "model": tst.key, "query": qst.key, "positions": qin.positions_sha}),
+                        );
+                        plan.stages.push(Planned {
+                            stage: lst.clone(),
+                            action: Action::Localize {
+                                model: tst.path("run"),
+                                query: desc(qst),
+                                positions: qin.positions.clone(),
+                            },
+                            phase: 3,
+                            cost: 1.0,
+                        });
+                        let mut eargs = Vec::new();
+                        let mut it = args.iter();
+                        while let Some(a) = it.next() {
+                            match a.as_str() {
+                                "--tw" => {
+                                    it.next();
+                                    eargs.extend(["--tw".to_string(), tw.to_string()]);
+                                }
+                                "--reference-images" | "--query-images" => {
+                                    it.next();
+                                }
+                                _ => eargs.push(a.clone()),
+                            }
+                        }
+                        let est = ws.stage(
+                            &format!("eval-{id}-{tag}"),
+                            json!({"tool": t_eval, "method": lst.key, "label": label, "args": eargs}),
+                        );
+                        plan.stages.push(Planned {
+                            stage: est.clone(),
+                            action: Action::Evaluate {
+                                methods: vec![(label.to_string(), lst.dir.clone())],
+                                args: eargs,
+                            },
+                            phase: 4,
+                            cost: 0.5,
+                        });
+                        plan.tw_points.push((label.to_string(), tw, est));
+                    }
+                }
+            }
             if s.sweeps && id == "gp-dl-nr" {
                 let mut learned: Vec<crate::sweep::Learned> = MODELS
                     .iter()
@@ -1069,10 +1150,12 @@ fn skipped(plan: &mut Plan, s: &Settings) {
         what: "Table IV methods ISM, VPR (hashing relocalisation) and MCN".into(),
         why: "not implemented in spl-baselines (its other Table IV methods — pairwise, ABLE, OPR, HMM, SeqSLAM, DD — are run)".into(),
     });
-    plan.skipped.push(Skipped {
-        what: "Figure: AUC against TW (1…18)".into(),
-        why: "not run by default (one SPL training per TW); this version of `spl reproduce` has no TW sweep yet: train with `spl-train --tw N` and plot with `spl-eval plot-tw`".into(),
-    });
+    if s.tw_sweep.is_empty() {
+        plan.skipped.push(Skipped {
+            what: "Figure: AUC against TW (1…18)".into(),
+            why: "not run by default (two SPL trainings per TW); run `spl reproduce --tw-sweep 1,2,4,6,8,10,12,14,16,18` (Gardens Point D-L→N-R, SPL and SPL-descriptors-only)".into(),
+        });
+    }
     if s.timing && !s.full {
         plan.skipped.push(Skipped {
             what: "Table VI on a 35,768-frame route".into(),

@@ -497,6 +497,87 @@ pub fn write(
         }
     }
 
+    // ---------------------------------------------------------------- AUC vs TW
+    if !plan.tw_points.is_empty() {
+        let _ = writeln!(
+            o,
+            "### AUC against TW (paper Fig. 3 shape), Gardens Point D-L→N-R\n\nSPL and SPL on descriptors alone, trained on day_left at each TW ({} epochs, seed 0), localising night_right with the reference's positions (the paper's protocol). AUC % at ±2 / ±10 frames:\n",
+            s.gp_epochs
+        );
+        let mut tws: Vec<usize> = plan.tw_points.iter().map(|p| p.1).collect();
+        tws.sort_unstable();
+        tws.dedup();
+        let mut labels: Vec<&str> = Vec::new();
+        for (l, _, _) in &plan.tw_points {
+            if !labels.contains(&l.as_str()) {
+                labels.push(l);
+            }
+        }
+        let auc = |label: &str, tw: usize, tol: usize| -> Option<f64> {
+            let st = &plan.tw_points.iter().find(|p| p.0 == label && p.1 == tw)?.2;
+            let r = Report::read_json(&st.path("metrics.json")).ok()?;
+            let m = r.evaluation.methods.iter().find(|m| m.label == label)?;
+            at(m, tol).map(|p| p.auc)
+        };
+        let _ = write!(o, "| Method |");
+        for tw in &tws {
+            let _ = write!(o, " TW {tw} |");
+        }
+        let _ = writeln!(o, "\n|---|{}", "---|".repeat(tws.len()));
+        for l in &labels {
+            let _ = write!(o, "| {l} |");
+            for &tw in &tws {
+                let _ = write!(
+                    o,
+                    " {} / {} |",
+                    auc(l, tw, 2).map(pct).unwrap_or("–".into()),
+                    auc(l, tw, 10).map(pct).unwrap_or("–".into())
+                );
+            }
+            let _ = writeln!(o);
+        }
+        let _ = writeln!(o);
+        for tol in [2usize, 10] {
+            let mut csv = String::from("method,tw,auc\n");
+            for l in &labels {
+                for &tw in &tws {
+                    if let Some(v) = auc(l, tw, tol) {
+                        csv.push_str(&format!("{l},{tw},{v}\n"));
+                    }
+                }
+            }
+            let path = run_dir.join(format!("figures/auc_vs_tw_tol{tol}.csv"));
+            spl_core::write_atomic(&path, |w| w.write_all(csv.as_bytes()))?;
+            let out = run_dir.join(format!("figures/auc_vs_tw_tol{tol}"));
+            let drawn = ws.tool("spl-eval").ok().and_then(|tool| {
+                std::process::Command::new(tool)
+                    .arg("plot-tw")
+                    .arg(&path)
+                    .arg("--out")
+                    .arg(&out)
+                    .arg("--force")
+                    .args([
+                        "--caption",
+                        &format!(
+                            "Gardens Point D-L→N-R, AUC at ±{tol} frames; weights {}",
+                            plan.weights.line()
+                        ),
+                    ])
+                    .output()
+                    .ok()
+                    .filter(|r| r.status.success())
+            });
+            match drawn {
+                Some(_) => {
+                    let _ = writeln!(o, "![AUC against TW at ±{tol} frames](figures/auc_vs_tw_tol{tol}/auc_vs_tw.png)\n");
+                }
+                None => {
+                    let _ = writeln!(o, "Figure at ±{tol} frames not drawn (spl-eval plot-tw failed); points in `figures/auc_vs_tw_tol{tol}.csv`.\n");
+                }
+            }
+        }
+    }
+
     // ---------------------------------------------------------------- skipped
     let _ = writeln!(o, "## Skipped (never silently)\n");
     for k in &plan.skipped {
