@@ -29,6 +29,20 @@ fn unknown_option_fails_with_message() {
 }
 
 #[test]
+fn tw_sweep_of_zero_is_rejected_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = spl()
+        .args(["reproduce", "--dry-run", "--tw-sweep", "4,0", "--out"])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--tw-sweep 0"), "{e}");
+    assert!(!tmp.path().join("cache").exists());
+}
+
+#[test]
 fn missing_weights_is_an_error_naming_the_file() {
     let tmp = tempfile::tempdir().unwrap();
     let o = spl()
