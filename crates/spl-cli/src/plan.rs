@@ -1159,7 +1159,7 @@ fn skipped(plan: &mut Plan, s: &Settings) {
     if s.timing && !s.full {
         plan.skipped.push(Skipped {
             what: "Table VI on a 35,768-frame route".into(),
-            why: "not run by default (it takes longer than the 30-minute budget on 2 cores and writes 5 GB score matrices); run `spl reproduce --full`".into(),
+            why: "not run by default (about 9 more minutes on a quiet 2-core machine, 2 × 586 MB of synthetic descriptors and 5 GB score matrices, deleted after timing); run `spl reproduce --full`".into(),
         });
     }
 }
