@@ -2,35 +2,12 @@
 //! with the offline default weights (`make weights`; NOT the paper's weights),
 //! and its behaviour on bad input, interruption and existing outputs.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn default_weights() -> PathBuf {
-    let p = std::env::var_os("SPL_WEIGHTS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            repo_root().join("models/built/offline-hed-vgg16-netvlad8-gp-dayright.json")
-        });
-    assert!(
-        p.is_file(),
-        "{} not found: run `make weights` first",
-        p.display()
-    );
-    p
-}
-
-fn gardens_point() -> PathBuf {
-    let m = spl_core::data_mirror()
-        .expect("offline data mirror not found: set SPL_DATA_MIRROR or run `make data`");
-    let gp = m.join("gardens_point");
-    assert!(gp.is_dir(), "{} missing", gp.display());
-    gp
-}
+mod common;
+use common::{default_weights, gardens_point};
 
 fn extract(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_spl-extract"))

@@ -85,32 +85,8 @@ const TOLERANCES: [usize; 3] = [2, 10, 50];
 /// Random score matrices averaged for the chance level.
 const RANDOM_DRAWS: usize = 200;
 
-fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// The offline default weights (or `SPL_WEIGHTS`), as `extract_cli.rs` finds them.
-fn default_weights() -> PathBuf {
-    let p = std::env::var_os("SPL_WEIGHTS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            repo_root().join("models/built/offline-hed-vgg16-netvlad8-gp-dayright.json")
-        });
-    assert!(
-        p.is_file(),
-        "{} not found: run `make weights` first",
-        p.display()
-    );
-    p
-}
-
-fn gardens_point() -> PathBuf {
-    let m = spl_core::data_mirror()
-        .expect("offline data mirror not found: set SPL_DATA_MIRROR or run `make data`");
-    let gp = m.join(spl_data::gardens_point::NAME);
-    assert!(gp.is_dir(), "{} missing", gp.display());
-    gp
-}
+mod common;
+use common::{default_weights, gardens_point};
 
 /// Descriptors of `images` in their order, through the library's extraction.
 fn extract_all(loaded: &mut Loaded, images: &[PathBuf], out: &Path) -> (Array2<f32>, f64) {
