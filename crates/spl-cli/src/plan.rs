@@ -263,19 +263,29 @@ struct Inputs {
     positions: PathBuf,
     images_sha: String,
     positions_sha: String,
+    /// The positions written, `[frames × 2]`.
+    xy: ndarray::Array2<f64>,
 }
 
-/// Loads a traversal and writes its positions for the tools; with a
-/// projection, GPS degrees become local metres (`-positions-m.csv`).
+/// Loads `dataset/traversal`.
+fn load(
+    dataset: &str,
+    traversal: &str,
+    opts: &spl_data::LoadOptions,
+) -> Result<spl_data::Traversal> {
+    spl_data::load(dataset, traversal, opts)
+        .with_context(|| format!("loading {dataset}/{traversal}"))
+}
+
+/// Writes a loaded traversal's positions for the tools; with a projection,
+/// GPS degrees become local metres (`-positions-m.csv`).
 fn inputs(
     ws: &Workspace,
     dataset: &str,
     traversal: &str,
-    opts: &spl_data::LoadOptions,
+    t: spl_data::Traversal,
     projection: Option<&spl_data::LocalProjection>,
 ) -> Result<Inputs> {
-    let t = spl_data::load(dataset, traversal, opts)
-        .with_context(|| format!("loading {dataset}/{traversal}"))?;
     let pos = t
         .positions
         .as_ref()
@@ -305,6 +315,7 @@ fn inputs(
         image_dir,
         images: t.images,
         positions: path,
+        xy: pos.data,
     })
 }
 
@@ -419,7 +430,7 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
         ));
         let mut ext = std::collections::BTreeMap::new();
         for t in ["day_left", "day_right", "night_right"] {
-            let inp = inputs(ws, gp, t, &opts, None)?;
+            let inp = inputs(ws, gp, t, load(gp, t, &opts)?, None)?;
             let st = ws.stage(
                 &format!("extract-gp-{t}"),
                 json!({"tool": t_extract, "weights": w.sha256, "manifest": ws.file_sha(&s.weights)?,
@@ -670,19 +681,9 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
                             phase: 3,
                             cost: 1.0,
                         });
-                        let mut eargs = Vec::new();
-                        let mut it = args.iter();
-                        while let Some(a) = it.next() {
-                            match a.as_str() {
-                                "--tw" => {
-                                    it.next();
-                                    eargs.extend(["--tw".to_string(), tw.to_string()]);
-                                }
-                                "--reference-images" | "--query-images" => {
-                                    it.next();
-                                }
-                                _ => eargs.push(a.clone()),
-                            }
+                        let mut eargs = crate::sweep::without_image_args(&args);
+                        if let Some(i) = eargs.iter().position(|a| a == "--tw") {
+                            eargs[i + 1] = tw.to_string();
                         }
                         let est = ws.stage(
                             &format!("eval-{id}-{tag}"),
@@ -797,30 +798,22 @@ pub fn build(ws: &Workspace, s: &Settings, dry: bool) -> Result<Plan> {
         // GPS in local metres (one transverse-Mercator projection for both
         // seasons), so position noise and drift have units; spl-train
         // standardises them per axis on summer (SPEC §2).
-        let raw: Vec<spl_data::Traversal> = ["summer", "winter"]
+        let (summer, winter) = (load(nl, "summer", &opts)?, load(nl, "winter", &opts)?);
+        let all: Vec<&spl_data::Positions> = [&summer, &winter]
             .iter()
-            .map(|t| spl_data::load(nl, t, &opts).with_context(|| format!("loading {nl}/{t}")))
-            .collect::<Result<_>>()?;
-        let all: Vec<&spl_data::Positions> =
-            raw.iter().filter_map(|t| t.positions.as_ref()).collect();
+            .filter_map(|t| t.positions.as_ref())
+            .collect();
         let proj = spl_data::LocalProjection::fit(&all)
             .context("Nordland positions are not GPS degrees")?;
-        let su = inputs(ws, nl, "summer", &opts, Some(&proj))?;
-        let wi = inputs(ws, nl, "winter", &opts, Some(&proj))?;
+        let su = inputs(ws, nl, "summer", summer, Some(&proj))?;
+        let wi = inputs(ws, nl, "winter", winter, Some(&proj))?;
         plan.data.push(format!(
             "Nordland 64×32 summer/winter: {} (3,576 frames each, every 10th frame of the 1-fps extraction; GPS from nordland_gps, row-aligned and tail-padded, projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on summer by spl-train)",
             root.display(),
             proj.lat0,
             proj.lon0
         ));
-        let pm: Vec<ndarray::Array2<f64>> = raw
-            .iter()
-            .filter_map(|t| t.positions.as_ref())
-            .map(|p| p.to_metres(&proj).map(|p| p.data))
-            .collect::<std::result::Result<_, _>>()?;
-        if let [sp, wp] = &pm[..] {
-            plan.data.push(gps_disagreement(sp, wp));
-        }
+        plan.data.push(gps_disagreement(&su.xy, &wi.xy));
         let px = ws.stage(
             "pixels-nordland",
             json!({"version": crate::pixels::VERSION, "summer": su.images_sha, "winter": wi.images_sha}),

@@ -44,7 +44,8 @@ fn git_commit() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-fn pct(v: f64) -> String {
+/// A fraction as a percentage with one decimal, `–` when not finite.
+pub(crate) fn pct(v: f64) -> String {
     if v.is_finite() {
         format!("{:.1}", v * 100.0)
     } else {
@@ -66,6 +67,13 @@ fn at(m: &MethodResult, tol: usize) -> Option<&spl_eval::SweepPoint> {
         .iter()
         .chain(m.sweep.iter())
         .find(|p| p.tolerance == Tolerance::Frames(tol))
+}
+
+/// AUC of the method `label` at ±`tol` frames in an evaluation, when it was
+/// evaluated and is finite.
+pub(crate) fn auc_at(r: &Report, label: &str, tol: usize) -> Option<f64> {
+    let m = r.evaluation.methods.iter().find(|m| m.label == label)?;
+    at(m, tol).map(|p| p.auc).filter(|v| v.is_finite())
 }
 
 fn lookup(e: &Experiment, table: &str, label: &str, metric: Metric, tol: usize) -> Option<f64> {
@@ -516,8 +524,7 @@ pub fn write(
         let auc = |label: &str, tw: usize, tol: usize| -> Option<f64> {
             let st = &plan.tw_points.iter().find(|p| p.0 == label && p.1 == tw)?.2;
             let r = Report::read_json(&st.path("metrics.json")).ok()?;
-            let m = r.evaluation.methods.iter().find(|m| m.label == label)?;
-            at(m, tol).map(|p| p.auc)
+            auc_at(&r, label, tol)
         };
         let _ = write!(o, "| Method |");
         for tw in &tws {

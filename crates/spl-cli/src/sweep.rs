@@ -12,6 +12,7 @@
 //! query. Ground truth follows the resampling through `query_map.csv`.
 
 use crate::plan::{Action, MethodRef, Planned};
+use crate::report::auc_at;
 use crate::stage::{Stage, Workspace};
 use serde_json::json;
 use std::path::PathBuf;
@@ -194,20 +195,28 @@ pub struct Tools {
     pub eval: String,
 }
 
+/// `spl-eval evaluate` arguments without the image folders of the strip
+/// figure (for evaluations whose query is not the image folder's sequence,
+/// or that need no figure).
+pub fn without_image_args(args: &[String]) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        if a == "--reference-images" || a == "--query-images" {
+            it.next();
+        } else {
+            out.push(a.clone());
+        }
+    }
+    out
+}
+
 /// Plans every stage of the sweeps of `base`; returns the stages and the sweeps.
 pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sweep>) {
     let mut stages = Vec::new();
     let mut sweeps = Vec::new();
     // The strip figure reads query images by index, which resampling breaks.
-    let mut eval_args = Vec::new();
-    let mut it = base.eval_args.iter();
-    while let Some(a) = it.next() {
-        if a == "--reference-images" || a == "--query-images" {
-            it.next();
-        } else {
-            eval_args.push(a.clone());
-        }
-    }
+    let eval_args = without_image_args(&base.eval_args);
     let mut planned = std::collections::HashSet::new();
     let mut push = |stages: &mut Vec<Planned>, p: Planned| {
         if planned.insert(p.stage.key.clone()) {
@@ -359,20 +368,8 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
     (stages, sweeps)
 }
 
-/// AUC of `label` at ±`tol` frames in an evaluation, if evaluated.
-fn auc_at(r: &spl_eval::Report, label: &str, tol: usize) -> Option<f64> {
-    let m = r.evaluation.methods.iter().find(|m| m.label == label)?;
-    m.table
-        .iter()
-        .chain(m.sweep.iter())
-        .find(|p| p.tolerance == spl_eval::Tolerance::Frames(tol))
-        .map(|p| p.auc)
-        .filter(|v| v.is_finite())
-}
-
 fn pct(v: Option<f64>) -> String {
-    v.map(|v| format!("{:.1}", v * 100.0))
-        .unwrap_or_else(|| "–".into())
+    v.map(crate::report::pct).unwrap_or_else(|| "–".into())
 }
 
 /// The tolerances the sweeps report (issue 7: 2 and 10 frames).
