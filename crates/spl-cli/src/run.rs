@@ -19,6 +19,49 @@ fn write_json(p: &Path, v: &Value) -> Result<()> {
     Ok(())
 }
 
+/// `spl-localize` of `model` on a query's descriptors and positions, into `out`.
+fn localize_cmd(
+    ws: &Workspace,
+    (model, query, positions): (&Path, &Path, &Path),
+    out: &Path,
+    device: &str,
+    threads: &str,
+) -> Result<Command> {
+    let mut c = Command::new(ws.tool("spl-localize")?);
+    c.arg("--model")
+        .arg(model)
+        .arg("--query")
+        .arg(query)
+        .arg("--positions")
+        .arg(positions)
+        .arg("--out")
+        .arg(out)
+        .args(["--device", device, "--threads", threads, "--force"]);
+    Ok(c)
+}
+
+/// `spl-match METHOD ARGS` on a reference and a query, into `out`.
+fn match_cmd<S: AsRef<std::ffi::OsStr>>(
+    ws: &Workspace,
+    method: &str,
+    args: &[S],
+    (reference, query): (&Path, &Path),
+    out: &Path,
+    threads: &str,
+) -> Result<Command> {
+    let mut c = Command::new(ws.tool("spl-match")?);
+    c.arg(method)
+        .args(args)
+        .arg("--reference")
+        .arg(reference)
+        .arg("--query")
+        .arg(query)
+        .arg("--out")
+        .arg(out)
+        .args(["--threads", threads, "--force", "--quiet"]);
+    Ok(c)
+}
+
 /// Runs one planned stage (unless cached).
 pub fn run_one(ws: &Workspace, s: &Settings, p: &Planned) -> Result<()> {
     let threads = s.threads_per_job.to_string();
@@ -95,16 +138,7 @@ pub fn run_one(ws: &Workspace, s: &Settings, p: &Planned) -> Result<()> {
             query,
             positions,
         } => {
-            let mut c = Command::new(ws.tool("spl-localize")?);
-            c.arg("--model")
-                .arg(model)
-                .arg("--query")
-                .arg(query)
-                .arg("--positions")
-                .arg(positions)
-                .arg("--out")
-                .arg(dir)
-                .args(["--device", &s.device, "--threads", &threads, "--force"]);
+            let mut c = localize_cmd(ws, (model, query, positions), dir, &s.device, &threads)?;
             run_logged(&mut c, &dir.join("log.txt"))
         }
         Action::Match {
@@ -113,16 +147,7 @@ pub fn run_one(ws: &Workspace, s: &Settings, p: &Planned) -> Result<()> {
             reference,
             query,
         } => {
-            let mut c = Command::new(ws.tool("spl-match")?);
-            c.arg(method)
-                .args(args)
-                .arg("--reference")
-                .arg(reference)
-                .arg("--query")
-                .arg(query)
-                .arg("--out")
-                .arg(dir)
-                .args(["--threads", &threads, "--force", "--quiet"]);
+            let mut c = match_cmd(ws, method, args, (reference, query), dir, &threads)?;
             run_logged(&mut c, &dir.join("log.txt"))
         }
         Action::Evaluate { methods, args } => {
@@ -235,16 +260,7 @@ fn timing_nordland(
             continue;
         }
         let out = dir.join(format!("spl-{device}"));
-        let mut c = Command::new(ws.tool("spl-localize")?);
-        c.arg("--model")
-            .arg(model)
-            .arg("--query")
-            .arg(qd)
-            .arg("--positions")
-            .arg(qp)
-            .arg("--out")
-            .arg(&out)
-            .args(["--device", device, "--threads", &threads, "--force"]);
+        let mut c = localize_cmd(ws, (model, qd, qp), &out, device, &threads)?;
         match timed(&mut c, &out, &dir.join(format!("spl-{device}.log"))) {
             Ok((wall, v)) => rows.push(json!({
                 "method": "SPL", "device": device, "frames": 3576,
@@ -273,16 +289,7 @@ fn timing_nordland(
         ),
     ] {
         let out = dir.join(method);
-        let mut c = Command::new(ws.tool("spl-match")?);
-        c.arg(method)
-            .args(&args)
-            .arg("--reference")
-            .arg(r)
-            .arg("--query")
-            .arg(q)
-            .arg("--out")
-            .arg(&out)
-            .args(["--threads", &threads, "--force", "--quiet"]);
+        let mut c = match_cmd(ws, method, &args, (r, q), &out, &threads)?;
         let (wall, v) = timed(&mut c, &out, &dir.join(format!("{method}.log")))?;
         rows.push(json!({"method": label, "device": "cpu", "frames": 3576,
             "seconds": match_seconds(&v), "load_s": v["timings_s"]["load"], "process_wall_s": wall,
@@ -359,16 +366,7 @@ fn timing_synthetic(
             continue;
         }
         let out = dir.join(format!("spl-{device}"));
-        let mut c = Command::new(ws.tool("spl-localize")?);
-        c.arg("--model")
-            .arg(&model)
-            .arg("--query")
-            .arg(&qd)
-            .arg("--positions")
-            .arg(&pos)
-            .arg("--out")
-            .arg(&out)
-            .args(["--device", device, "--threads", &threads, "--force"]);
+        let mut c = localize_cmd(ws, (&model, &qd, &pos), &out, device, &threads)?;
         match timed(&mut c, &out, &dir.join(format!("spl-{device}.log"))) {
             Ok((wall, v)) => rows.push(json!({"method": "SPL", "device": device, "frames": frames,
                 "seconds": v["inference_seconds"], "process_wall_s": wall})),
@@ -383,16 +381,7 @@ fn timing_synthetic(
         ("DD", "delta", vec!["--l", "16"]),
     ] {
         let out = dir.join(method);
-        let mut c = Command::new(ws.tool("spl-match")?);
-        c.arg(method)
-            .args(&args)
-            .arg("--reference")
-            .arg(&rd)
-            .arg("--query")
-            .arg(&qd)
-            .arg("--out")
-            .arg(&out)
-            .args(["--threads", &threads, "--force", "--quiet"]);
+        let mut c = match_cmd(ws, method, &args, (&rd, &qd), &out, &threads)?;
         let (wall, v) = timed(&mut c, &out, &dir.join(format!("{method}.log")))?;
         rows.push(json!({"method": label, "device": "cpu", "frames": frames,
             "seconds": match_seconds(&v), "process_wall_s": wall}));
