@@ -6,13 +6,15 @@
 //! as subprocesses, so this crate does not link libtorch. Every stage is
 //! cached under `<out>/cache/<stage>-<key>/` by the hash of its inputs
 //! ([`stage`]); the plan of stages ([`plan`]) is built before anything runs,
-//! which gives `--dry-run`; [`run`] executes it phase by phase on a pool of
+//! which gives `--dry-run` (the datasets beyond the mirror are planned by
+//! `family` when present); [`run`] executes it phase by phase on a pool of
 //! jobs; [`report`] writes the paper-shaped tables.
 //!
 //! It depends on `spl-core`, `spl-data` (loaders), `spl-baselines` (the pixel
 //! front-end) and `spl-eval` (the paper's numbers, metrics files); it must
 //! not depend on libtorch.
 
+mod family;
 pub mod pixels;
 pub mod plan;
 pub mod report;

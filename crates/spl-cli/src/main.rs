@@ -23,7 +23,11 @@ enum Cmd {
     /// baseline and the ablations trained on day_left and day_right; D-L→N-R,
     /// D-R→D-L, D-R→N-R localised; pairwise, SeqSLAM, Delta, HMM, ABLE and OPR on
     /// the same descriptors — and Nordland 64×32 summer→winter (pixel front-end),
-    /// Table VI timing, every missing experiment listed as skipped. Writes
+    /// Table VI timing. When their data is present (data/README.md), the same
+    /// NetVLAD pipeline also runs Nordland full-frame summer→fall, Oxford
+    /// RobotCar overcast→sunlight and overcast→night, and St Lucia 190809_0845
+    /// → the paper's 8 query traversals (4,000 frames, 20 m by GPS). Every
+    /// missing experiment is listed as skipped, saying what is missing. Writes
     /// OUT/RUN/REPORT.md; stages are cached in OUT/cache/ by the hash of their
     /// inputs, so a second run reuses them and an interrupted one resumes.
     Reproduce(ReproduceArgs),
@@ -90,6 +94,11 @@ struct ReproduceArgs {
     /// cost more per epoch: the per-frame input products are shared only within a batch.
     #[arg(long, default_value_t = 0)]
     nordland_batch: usize,
+    /// Training epochs on the datasets beyond the mirror, when present: Nordland full frames
+    /// (3,577), Oxford RobotCar (1,000) and St Lucia (4,000 frames). The paper: 200 epochs for
+    /// ~200 frames, up to 3,000 for 35K frames. Nordland full frames also take --nordland-batch.
+    #[arg(long, default_value_t = 200)]
+    large_epochs: usize,
     /// Frame tolerance of the single-tolerance metrics (Tables IV, V).
     #[arg(long, default_value_t = 2)]
     tolerance: usize,
@@ -99,9 +108,15 @@ struct ReproduceArgs {
     /// Skip Gardens Point.
     #[arg(long)]
     skip_gardens_point: bool,
-    /// Skip Nordland.
+    /// Skip Nordland (the 64×32 summer→winter and, when present, full-frame summer→fall).
     #[arg(long)]
     skip_nordland: bool,
+    /// Skip Oxford RobotCar (run only when its data is present).
+    #[arg(long)]
+    skip_oxford: bool,
+    /// Skip St Lucia (run only when its data is present).
+    #[arg(long)]
+    skip_st_lucia: bool,
     /// Skip the Table VI timing.
     #[arg(long)]
     skip_timing: bool,
@@ -158,6 +173,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         gp_epochs: a.gp_epochs,
         nordland_epochs: a.nordland_epochs,
         nordland_batch: (a.nordland_batch > 0).then_some(a.nordland_batch),
+        large_epochs: a.large_epochs,
         tolerance: a.tolerance,
         jobs: a.jobs.unwrap_or(cores).max(1),
         threads_per_job: a.threads_per_job.max(1),
@@ -166,6 +182,8 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         full: a.full,
         gardens_point: !a.skip_gardens_point,
         nordland: !a.skip_nordland,
+        oxford: !a.skip_oxford,
+        st_lucia: !a.skip_st_lucia,
         timing: !a.skip_timing,
         sweeps: !a.skip_sweeps,
         tw_sweep: a.tw_sweep.clone(),
@@ -193,6 +211,15 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
                 } else {
                     "to run"
                 }
+            );
+        }
+        for e in &plan.experiments {
+            println!(
+                "  experiment {}: {} — {} methods, ground truth {}",
+                e.id,
+                e.title,
+                e.methods.len(),
+                plan.ground_truth(e)
             );
         }
         for k in &plan.skipped {

@@ -63,10 +63,14 @@ fn is_ablation(label: &str) -> bool {
 }
 
 fn at(m: &MethodResult, tol: usize) -> Option<&spl_eval::SweepPoint> {
+    at_tolerance(m, Tolerance::Frames(tol))
+}
+
+fn at_tolerance(m: &MethodResult, tol: Tolerance) -> Option<&spl_eval::SweepPoint> {
     m.table
         .iter()
         .chain(m.sweep.iter())
-        .find(|p| p.tolerance == Tolerance::Frames(tol))
+        .find(|p| p.tolerance == tol)
 }
 
 /// AUC of the method `label` at ±`tol` frames in an evaluation, when it was
@@ -77,6 +81,16 @@ pub(crate) fn auc_at(r: &Report, label: &str, tol: usize) -> Option<f64> {
 }
 
 fn lookup(e: &Experiment, table: &str, label: &str, metric: Metric, tol: usize) -> Option<f64> {
+    lookup_at(e, table, label, metric, Tolerance::Frames(tol))
+}
+
+fn lookup_at(
+    e: &Experiment,
+    table: &str,
+    label: &str,
+    metric: Metric,
+    tol: Tolerance,
+) -> Option<f64> {
     if is_ablation(label) {
         return None;
     }
@@ -87,7 +101,7 @@ fn lookup(e: &Experiment, table: &str, label: &str, metric: Metric, tol: usize) 
         &e.query,
         label,
         metric,
-        Tolerance::Frames(tol),
+        tol,
         Some(10),
     )
     .map(|v| v.value)
@@ -169,9 +183,25 @@ pub fn write(
             "**Weights**: none used (no CNN experiment in this run).\n"
         );
     } else {
+        let mut netvlad: Vec<&str> = Vec::new();
+        for e in &plan.experiments {
+            let name = dataset_name(&e.dataset);
+            if e.front_end.starts_with("VGG16-NetVLAD") && !netvlad.contains(&name) {
+                netvlad.push(name);
+            }
+        }
         let _ = writeln!(
             o,
-            "**Weights** (every Gardens Point number): {} — {}{}\n",
+            "**Weights** (every {} number): {} — {}{}\n",
+            if netvlad.len() > 1 {
+                format!("NetVLAD-front-end ({})", netvlad.join(", "))
+            } else {
+                netvlad
+                    .first()
+                    .copied()
+                    .unwrap_or("Gardens Point")
+                    .to_string()
+            },
             plan.weights.line(),
             plan.weights.description,
             if plan.weights.paper {
@@ -194,7 +224,12 @@ pub fn write(
     // ---------------------------------------------------------------- Table III
     let t3: Vec<&(Experiment, Option<Report>)> = rs
         .iter()
-        .filter(|(e, _)| e.id == "gp-dl-nr" || e.id == "gp-dr-dl" || e.dataset == "nordland")
+        .filter(|(e, _)| {
+            e.id == "gp-dl-nr"
+                || e.id == "gp-dr-dl"
+                || e.dataset == "nordland"
+                || e.dataset == "oxford_robotcar"
+        })
         .collect();
     if !t3.is_empty() {
         let _ = writeln!(
@@ -241,8 +276,13 @@ pub fn write(
         }
         let _ = writeln!(
             o,
-            "\n{}. Our SeqSLAM rows both show the paper's SeqSLAM number; the paper's is SeqSLAM-SAD-pixels' setting. Nordland: ours on pixel descriptors (the mirror is 64×32), the paper's on NetVLAD.\n",
-            paper::table_note("III")
+            "\n{}. Our SeqSLAM rows both show the paper's SeqSLAM number; the paper's is SeqSLAM-SAD-pixels' setting. Nordland summer→winter: ours on pixel descriptors (the mirror is 64×32), the paper's on NetVLAD.{}\n",
+            paper::table_note("III"),
+            if t3.iter().any(|(e, _)| e.dataset == "oxford_robotcar") {
+                " Oxford RobotCar: our 1,000 reference frames are 2 m apart and each query is synchronised to them by position (the paper does not say which frames it used), and our images are the raw Bayer frames read as grey (not demosaiced); see the Data section."
+            } else {
+                ""
+            }
         );
     }
 
@@ -287,6 +327,18 @@ pub fn write(
             paper::table_note("IV")
         );
     }
+
+    // ---------------------------------------------------------------- St Lucia
+    st_lucia_section(s, &rs, &mut o);
+
+    // The frame-tolerance tables below leave out the experiments judged by
+    // position (St Lucia has its own section above).
+    let all_rs = rs;
+    let rs: Vec<(Experiment, Option<Report>)> = all_rs
+        .iter()
+        .filter(|(e, _)| e.metres.is_none())
+        .cloned()
+        .collect();
 
     // ---------------------------------------------------------------- Table V
     if !rs.is_empty() {
@@ -420,7 +472,7 @@ pub fn write(
     // ---------------------------------------------------------------- figures
     let _ = writeln!(o, "## Figures\n");
     let mut latency_pts = Vec::new();
-    for (e, r) in &rs {
+    for (e, r) in &all_rs {
         let _ = writeln!(o, "### {}\n", e.title);
         let _ = writeln!(o, "Front-end: {}. Training: {}.\n", e.front_end, e.training);
         if let Some(r) = r {
@@ -454,7 +506,7 @@ pub fn write(
             let _ = writeln!(o, "- **{}**: {}", m.label, m.description);
         }
         let _ = writeln!(o);
-        if e.dataset == "nordland" {
+        if e.id == "nordland-summer-winter" {
             for t in &timing {
                 for row in t["rows"].as_array().into_iter().flatten() {
                     if row["frames"].as_u64() != Some(3576) || row["device"] != "cpu" {
@@ -599,6 +651,18 @@ pub fn write(
     }
     let _ = writeln!(o, "- **Positions**: SPL and BL see the query's positions. On Gardens Point these are the reference's own synthetic positions (the paper's protocol), so SPL and BL can reach the paper's 100 % largely from positions — compare with *SPL-positions-only* above.");
     let _ = writeln!(o, "- **Nordland**: the mirror holds 64×32 grey frames, so the learned models and DD use pixel descriptors, not NetVLAD, and training was cut to fit the time budget: the experiment's training line gives the epochs (the paper trains ~200 epochs for ~200 frames and up to 3,000 for 35K frames, so our Nordland models are far from converged). And the query's positions are wrong: the per-second GPS logs of the two seasons do not line up with the synchronised frames (the Data section gives the measured disagreement), so SPL, BL and above all SPL-positions-only are fed positions that point tens of frames away from the query's place; with the reference's own positions as the query's (the Gardens Point protocol) the same positions-only model does better. The paper's code uses the same row-aligned logs.");
+    if all_rs
+        .iter()
+        .any(|(e, _)| e.id.starts_with("nordland-full"))
+    {
+        let _ = writeln!(o, "- **Nordland full frames**: our summer→fall models were trained for {} epochs (`--large-epochs`); the paper trains up to 3,000 epochs on its larger Nordland sets. The learned models get the fall GPS log as the query's positions, which disagrees with summer's at the same frame as on winter (the Data section gives the measured disagreement).", s.large_epochs);
+    }
+    if all_rs.iter().any(|(e, _)| e.dataset == "oxford_robotcar") {
+        let _ = writeln!(o, "- **Oxford RobotCar**: the paper does not say which 1,000 frames it used; ours are 2 m apart along the overcast run from its first frame, each query synchronised to them by position, and the images are raw Bayer frames read as grey (no demosaicing, no colour), which weakens the NetVLAD front-end.");
+    }
+    if all_rs.iter().any(|(e, _)| e.metres.is_some()) {
+        let _ = writeln!(o, "- **St Lucia**: the learned models get the query traversal's own GPS as positions (the only positions a St Lucia query has) and are judged within 20 m of the query's GPS, so SPL and BL can localise largely from positions; compare *SPL-positions-only* in the St Lucia section.");
+    }
     let _ = writeln!(o, "- **Evaluation conventions**: the paper does not state the tolerance of Tables IV and V; ours is ±{} frames. Our PR curves use every distinct score as a threshold and recall over queries with a true match (SPEC §5); other conventions give other numbers.\n", s.tolerance);
 
     // ---------------------------------------------------------------- stages
@@ -620,4 +684,197 @@ pub fn write(
     spl_core::write_atomic(&path, |w| w.write_all(o.as_bytes()))
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(path)
+}
+
+/// The dataset's name in the report.
+fn dataset_name(key: &str) -> &str {
+    match key {
+        "gardens_point" => "Gardens Point",
+        "nordland" => "Nordland",
+        "oxford_robotcar" => "Oxford RobotCar",
+        "st_lucia" => "St Lucia",
+        other => other,
+    }
+}
+
+/// The experiments judged by position (St Lucia): AUC % and recall % at 100 %
+/// precision at their metre tolerance, one column per query traversal, the
+/// paper's AUC beside ours.
+fn st_lucia_section(s: &Settings, rs: &[(Experiment, Option<Report>)], o: &mut String) {
+    let sl: Vec<&(Experiment, Option<Report>)> =
+        rs.iter().filter(|(e, _)| e.metres.is_some()).collect();
+    let Some((first, _)) = sl.first() else {
+        return;
+    };
+    let m = first.metres.unwrap_or(f64::NAN);
+    let tol = Tolerance::Metres(m);
+    let _ = writeln!(
+        o,
+        "## St Lucia: AUC % at {m} m, TW {}, reference {} — ours (paper)\n",
+        s.tw, first.reference
+    );
+    let mut labels: Vec<String> = Vec::new();
+    for (_, r) in &sl {
+        for x in r.iter().flat_map(|r| &r.evaluation.methods) {
+            if !labels.contains(&x.label) {
+                labels.push(x.label.clone());
+            }
+        }
+    }
+    let header = |o: &mut String| {
+        let _ = write!(o, "| Method |");
+        for (e, _) in &sl {
+            let _ = write!(o, " {} |", e.query);
+        }
+        let _ = writeln!(o, "\n|---|{}", "---:|".repeat(sl.len()));
+    };
+    header(o);
+    for l in &labels {
+        let _ = write!(o, "| {l} |");
+        for (e, r) in &sl {
+            let cell = match method(r, l) {
+                Some(x) => {
+                    let ours = at_tolerance(x, tol)
+                        .map(|p| pct(p.auc))
+                        .unwrap_or("–".into());
+                    match lookup_at(e, "St Lucia", l, Metric::AucPercent, tol) {
+                        Some(v) => format!("{ours} ({})", paper_num(v)),
+                        None => ours,
+                    }
+                }
+                None => "–".into(),
+            };
+            let _ = write!(o, " {cell} |");
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(
+        o,
+        "\n{}; the paper reports SeqSLAM, DD and SPL only (our SeqSLAM rows both show its SeqSLAM). Ours: the first 4,000 frames of each traversal, VGG16-NetVLAD descriptors for every method but SeqSLAM-SAD-pixels, the query's own GPS as the learned models' positions, a match correct within {m} m of the query's GPS; every method on the same query set (below). Missing traversals are listed under Skipped.\n",
+        paper::table_note("St Lucia")
+    );
+    let _ = writeln!(o, "Recall % at 100 % precision, {m} m:\n");
+    header(o);
+    for l in &labels {
+        let _ = write!(o, "| {l} |");
+        for (_, r) in &sl {
+            let cell = method(r, l)
+                .map(|x| pct(x.recall_at_100_precision))
+                .unwrap_or("–".into());
+            let _ = write!(o, " {cell} |");
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stage::Workspace;
+    use ndarray::Array2;
+    use spl_eval::MethodInput;
+
+    /// An evaluation of up to three methods on 10 reference and 10 query
+    /// places 10 m apart: the first always right, the second one place
+    /// (10 m) off, the third at least 30 m off.
+    fn st_lucia_report(labels: &[&str]) -> Report {
+        let pos =
+            Array2::from_shape_fn((10, 2), |(i, c)| if c == 0 { 10.0 * i as f64 } else { 0.0 });
+        let gt = spl_eval::GroundTruth::positions(
+            pos.clone(),
+            pos,
+            20.0,
+            spl_eval::Coordinates::PlanarMetres,
+        )
+        .unwrap();
+        let methods: Vec<MethodInput> = labels
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                // Right; one place (10 m) back; three or more places on (≥ 30 m).
+                let best = |q: usize| [q, q.saturating_sub(1), (q + 3) % 10][k];
+                let s = Array2::from_shape_fn((10, 10), |(r, q)| {
+                    if r == best(q) {
+                        1.0 + q as f32
+                    } else {
+                        0.0
+                    }
+                });
+                MethodInput::new(l, Some(spl_core::ScoreMatrix::new(s)), None).unwrap()
+            })
+            .collect();
+        let settings = spl_eval::EvalSettings::paper(&gt);
+        let evaluation =
+            spl_eval::evaluate(&methods, &gt, &spl_eval::QuerySelection::All, &settings).unwrap();
+        Report {
+            provenance: spl_eval::Provenance::new(Vec::new(), Vec::new(), Default::default()),
+            evaluation,
+        }
+    }
+
+    #[test]
+    fn st_lucia_section_shows_ours_at_twenty_metres_beside_the_papers() {
+        let ws = Workspace::new("/nonexistent".into(), "/nonexistent/cache".into());
+        let experiment = |q: &str, metres| Experiment {
+            id: format!("st-lucia-{q}"),
+            dataset: "st_lucia".into(),
+            reference: "190809_0845".into(),
+            query: q.into(),
+            title: format!("St Lucia 190809_0845→{q}"),
+            methods: Vec::new(),
+            eval: ws.stage("eval", serde_json::json!({ "q": q })),
+            front_end: "VGG16-NetVLAD".into(),
+            training: String::new(),
+            metres,
+        };
+        let s = crate::plan::Settings {
+            weights: "w.json".into(),
+            tw: 10,
+            gp_epochs: 1,
+            nordland_epochs: 1,
+            nordland_batch: None,
+            large_epochs: 1,
+            tolerance: 2,
+            jobs: 1,
+            threads_per_job: 1,
+            device: "cpu".into(),
+            precision: "fp32".into(),
+            full: false,
+            gardens_point: false,
+            nordland: false,
+            oxford: false,
+            st_lucia: true,
+            timing: false,
+            sweeps: false,
+            tw_sweep: Vec::new(),
+        };
+        let rs = vec![
+            (
+                experiment("110909_1545", Some(20.0)),
+                Some(st_lucia_report(&["SPL", "DD", "SPL-positions-only"])),
+            ),
+            // Judged by frames: not in the St Lucia section.
+            (
+                experiment("100909_1000", None),
+                Some(st_lucia_report(&["SPL"])),
+            ),
+        ];
+        let mut o = String::new();
+        st_lucia_section(&s, &rs, &mut o);
+        assert!(
+            o.contains("## St Lucia: AUC % at 20 m, TW 10, reference 190809_0845"),
+            "{o}"
+        );
+        assert!(o.contains("| Method | 110909_1545 |\n"), "{o}");
+        // SPL right everywhere, DD 10 m off (within 20 m): both 100 %; the
+        // positions-only model 30 m off: 0 %. Paper values where it has them.
+        assert!(o.contains("| SPL | 100.0 (96.65) |"), "{o}");
+        assert!(o.contains("| DD | 100.0 (57.47) |"), "{o}");
+        assert!(o.contains("| SPL-positions-only | 0.0 |"), "{o}");
+        // No experiment judged by position: no section.
+        let mut none = String::new();
+        st_lucia_section(&s, &rs[1..], &mut none);
+        assert!(none.is_empty(), "{none}");
+    }
 }

@@ -127,3 +127,264 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         "stage folders made by a dry run: {made:?}"
     );
 }
+
+/// A weights manifest and a stand-in safetensors file (planning only hashes it).
+fn fake_weights(dir: &std::path::Path) -> std::path::PathBuf {
+    let manifest = dir.join("w.json");
+    std::fs::write(
+        &manifest,
+        r#"{"id": "fixture-weights", "description": "test stand-in", "paper_weights": false}"#,
+    )
+    .unwrap();
+    std::fs::write(dir.join("w.safetensors"), b"not real weights").unwrap();
+    manifest
+}
+
+/// Full-frame Nordland summer and fall in the 1-fps layout: the paper's
+/// 0.1 fps frames (1, 11, …, 35,761) and a few 1-fps frames besides.
+fn nordland_full_fixture(cache: &std::path::Path) {
+    use spl_data::nordland::{frame_stem, FrameSet};
+    let png = spl_data::fixtures::png_bytes(8, 6);
+    for season in ["summer", "fall"] {
+        let dir = cache.join(spl_data::nordland::NAME).join(season);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut frames = FrameSet::Fps01.frame_numbers();
+        frames.extend([2, 3, 4]);
+        for n in frames {
+            std::fs::write(dir.join(format!("{}.png", frame_stem(n))), &png).unwrap();
+        }
+    }
+}
+
+fn dry_run(
+    cache: &std::path::Path,
+    mirror: &std::path::Path,
+    args: &[&str],
+) -> (bool, String, String) {
+    let o = spl()
+        .args(["reproduce", "--dry-run"])
+        .args(args)
+        .env("SPL_DATA_CACHE", cache)
+        .env("SPL_DATA_MIRROR", mirror)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// With every dataset present (fixtures in the real layouts, nothing from
+/// the mirror), the plan runs Nordland full-frame summer→fall, Oxford
+/// RobotCar overcast→sunlight/night and St Lucia on the NetVLAD pipeline,
+/// with the tolerance each is judged at, and no "does not run it" line.
+/// The fixtures' images are tiny or header-only, so only the plan is checked.
+#[test]
+fn dry_run_plans_the_datasets_beyond_the_mirror_when_present() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cache, mirror, out) = (
+        tmp.path().join("data"),
+        tmp.path().join("mirror"),
+        tmp.path().join("out"),
+    );
+    std::fs::create_dir_all(&mirror).unwrap();
+    spl_data::fixtures::gardens_point(&cache, 200);
+    spl_data::fixtures::nordland_64x32(&cache);
+    spl_data::fixtures::nordland_gps(&cache, 50);
+    nordland_full_fixture(&cache);
+    for (run, _) in spl_data::oxford::RUNS {
+        // 20 m/s at 16 Hz: 1.25 m a frame, so every other frame of 2,100 is
+        // 2 m on from the last one kept, 1,000 of them in all.
+        spl_data::fixtures::oxford_run(&cache, run, 2100, 20.0);
+    }
+    // The reference and two of the eight queries.
+    for t in ["190809_0845", "100909_1000", "110909_1545"] {
+        spl_data::fixtures::st_lucia(&cache, t, 4000, 4000);
+    }
+    let weights = fake_weights(tmp.path());
+    let (ok, stdout, stderr) = dry_run(
+        &cache,
+        &mirror,
+        &[
+            "--tolerance",
+            "3",
+            "--weights",
+            weights.to_str().unwrap(),
+            "--bin-dir",
+            tmp.path().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(ok, "{stderr}\n{stdout}");
+    for stage in [
+        // Gardens Point and the mirror's Nordland as before.
+        "extract-gp-day_left ",
+        "train-gp-day_left-spl-noise-aug ",
+        "eval-gp-dl-nr ",
+        "eval-nordland-summer-winter ",
+        // Nordland full frames, summer→fall.
+        "extract-nordland-full-summer ",
+        "extract-nordland-full-fall ",
+        "train-nordland-full-summer-spl ",
+        "train-nordland-full-summer-spl-positions-only ",
+        "localize-nordland-full-summer-fall-bl-deepseqslam ",
+        "match-nordland-full-summer-fall-seqslam-sad-pixels ",
+        "match-nordland-full-summer-fall-opr ",
+        "eval-nordland-full-summer-fall ",
+        // Oxford RobotCar.
+        "extract-oxford-overcast ",
+        "extract-oxford-sunlight ",
+        "extract-oxford-night ",
+        "train-oxford-overcast-bl-deepseqslam ",
+        "localize-oxford-overcast-sunlight-spl ",
+        "match-oxford-overcast-night-dd ",
+        "eval-oxford-overcast-sunlight ",
+        "eval-oxford-overcast-night ",
+        // St Lucia.
+        "extract-st-lucia-190809_0845 ",
+        "extract-st-lucia-110909_1545 ",
+        "train-st-lucia-190809_0845-spl-descriptors-only ",
+        "localize-st-lucia-100909_1000-spl ",
+        "match-st-lucia-110909_1545-seqslam-cosine ",
+        "eval-st-lucia-100909_1000 ",
+        "eval-st-lucia-110909_1545 ",
+    ] {
+        assert!(stdout.contains(stage), "no {stage} in\n{stdout}");
+    }
+    for line in [
+        "experiment gp-dl-nr: Gardens Point D-L→N-R — 11 methods, ground truth ±3 frames",
+        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 11 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 11 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 11 methods, ground truth ±3 frames",
+        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 11 methods, ground truth within 20 m (positions)",
+        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 11 methods, ground truth within 20 m (positions)",
+    ] {
+        assert!(stdout.contains(line), "no `{line}` in\n{stdout}");
+    }
+    assert!(!stdout.contains("does not run it"), "{stdout}");
+    assert!(!stdout.contains("could not be planned"), "{stdout}");
+    assert!(!stdout.contains("skipped: Table III Oxford"), "{stdout}");
+    assert!(
+        !stdout.contains("skipped: Table III Nordland summer→fall"),
+        "{stdout}"
+    );
+    // The absent St Lucia queries are named, not planned.
+    assert!(!stdout.contains("eval-st-lucia-100909_1210"), "{stdout}");
+    let absent = stdout
+        .lines()
+        .find(|l| l.contains("skipped: St Lucia table: queries"))
+        .unwrap_or_else(|| panic!("no St Lucia skipped line in\n{stdout}"));
+    assert!(
+        absent.contains("100909_1210, 100909_1410, 180809_1545")
+            && absent.contains("data missing")
+            && !absent.contains("110909_1545"),
+        "{absent}"
+    );
+    // Costs follow the frames: 4,000-frame St Lucia extractions run before
+    // the 200-frame Gardens Point ones.
+    let pos = |s: &str| stdout.find(s).unwrap();
+    assert!(pos("extract-st-lucia-190809_0845 ") < pos("extract-gp-day_left "));
+    // The tools that read an image folder get one holding exactly the
+    // traversal's frames: links for the 1-fps Nordland folder read at
+    // 0.1 fps, the images' own folder for Gardens Point.
+    let inputs: Vec<String> = std::fs::read_dir(out.join("cache/inputs"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    let fall = inputs
+        .iter()
+        .find(|n| n.starts_with("nordland-fall-frames-"))
+        .unwrap_or_else(|| panic!("no fall frame links in {inputs:?}"));
+    let links = std::fs::read_dir(out.join("cache/inputs").join(fall))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".png"))
+        .count();
+    assert_eq!(links, 3577);
+    assert!(
+        !inputs
+            .iter()
+            .any(|n| n.starts_with("gardens_point-") && n.contains("-frames-")),
+        "{inputs:?}"
+    );
+}
+
+/// Without the data, each experiment beyond the mirror is a skipped line
+/// that says the data is missing, what exactly, and how to get it; a flag
+/// that leaves out a dataset that is present says so.
+#[test]
+fn dry_run_says_data_missing_for_absent_datasets() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cache, mirror) = (tmp.path().join("data"), tmp.path().join("mirror"));
+    std::fs::create_dir_all(&mirror).unwrap();
+    // Nordland without fall/, St Lucia without its reference, Oxford complete
+    // enough to be present.
+    std::fs::create_dir_all(cache.join("nordland/summer")).unwrap();
+    std::fs::create_dir_all(cache.join("st_lucia/100909_1000")).unwrap();
+    for (run, _) in spl_data::oxford::RUNS {
+        std::fs::create_dir_all(cache.join("oxford_robotcar").join(run)).unwrap();
+    }
+    let out = tmp.path().join("out");
+    let base = [
+        "--skip-gardens-point",
+        "--skip-nordland",
+        "--bin-dir",
+        tmp.path().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let line = |stdout: &str, what: &str| -> String {
+        stdout
+            .lines()
+            .find(|l| l.contains(&format!("skipped: {what}")))
+            .unwrap_or_else(|| panic!("no skipped line for {what} in\n{stdout}"))
+            .to_string()
+    };
+    let mut args = base.to_vec();
+    args.push("--skip-oxford");
+    let (ok, stdout, stderr) = dry_run(&cache, &mirror, &args);
+    assert!(ok, "{stderr}\n{stdout}");
+    let nl = line(&stdout, "Table III Nordland summer→fall");
+    assert!(
+        nl.contains("data missing: ")
+            && nl.contains("has no fall/ folder")
+            && nl.contains("make data DATASET=nordland"),
+        "{nl}"
+    );
+    let sl = line(&stdout, "St Lucia table (8 query traversals, 20 m)");
+    assert!(
+        sl.contains("data missing: ")
+            && sl.contains("has no 190809_0845/")
+            && sl.contains("make data DATASET=st_lucia"),
+        "{sl}"
+    );
+    let ox = line(&stdout, "Table III Oxford RobotCar");
+    assert!(
+        ox.contains("but not run: `--skip-oxford` was given"),
+        "{ox}"
+    );
+    assert!(!stdout.contains("  experiment "), "{stdout}");
+
+    // Nothing at all: every line says data missing and where it looked.
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let (ok, stdout, stderr) = dry_run(&empty, &mirror, &base);
+    assert!(ok, "{stderr}\n{stdout}");
+    for (what, name) in [
+        ("Table III Nordland summer→fall", "nordland"),
+        ("Table III Oxford RobotCar", "oxford_robotcar"),
+        ("St Lucia table", "st_lucia"),
+    ] {
+        let l = line(&stdout, what);
+        assert!(
+            l.contains("data missing: ")
+                && l.contains(&format!("make data DATASET={name}"))
+                && l.contains(&empty.join(name).display().to_string()),
+            "{l}"
+        );
+    }
+    assert!(!stdout.contains("present"), "{stdout}");
+}
