@@ -21,7 +21,7 @@ fn main() {
             l.encoder.trunk_to_bf16_channels_last();
         }
         for bs in [1usize, 8, 16] {
-            let x = load_batch(&images[..bs], Resize::default(), &l.manifest.input).unwrap();
+            let x = load_batch(&images[..bs], Resize::default(), &l.manifest.input, None).unwrap();
             let _ = tch::no_grad(|| l.encoder.forward_with(&x, precision)); // warm-up
             let t = Instant::now();
             for _ in 0..repeats {

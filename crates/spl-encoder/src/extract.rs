@@ -2,14 +2,16 @@
 //!
 //! Output: `OUT.npy`, float32 `[N, D]`, one row per image in the given order,
 //! and `OUT.json`, the sidecar (image names in row order, skipped images,
-//! weights id and sha256, preprocessing, precision, device, timings).
+//! weights id and sha256, preprocessing (with the Bayer demosaic, if any),
+//! precision, device, timings).
 //! Finished batches are kept in `OUT.npy.partial/` until the end, so an
 //! interrupted run resumes where it stopped; both outputs are written
 //! atomically, and nothing is overwritten without `force`.
 
+use crate::bayer::Bayer;
 use crate::error::{Error, Result};
 use crate::net::Precision;
-use crate::preprocess::{load_rgb, to_chw, Resize};
+use crate::preprocess::{load_image, to_chw, Resize};
 use crate::weights::Loaded;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -125,10 +127,28 @@ pub struct ExtractOptions {
     pub batch_size: usize,
     pub resize: Resize,
     pub precision: Precision,
+    /// The Bayer pattern of raw single-channel images, demosaiced before the
+    /// resize; `None` reads images as they are (grey ones repeated over RGB).
+    pub bayer: Option<Bayer>,
     /// Skip unreadable images (recorded in the sidecar) instead of stopping.
     pub skip_bad: bool,
     /// Replace existing outputs and discard a partial run that does not match.
     pub force: bool,
+}
+
+impl Default for ExtractOptions {
+    /// `spl-extract`'s defaults: batches of 8, 224×224, float32, images read
+    /// as stored, stop at a bad image, keep existing outputs.
+    fn default() -> Self {
+        ExtractOptions {
+            batch_size: 8,
+            resize: Resize::default(),
+            precision: Precision::Fp32,
+            bayer: None,
+            skip_bad: false,
+            force: false,
+        }
+    }
 }
 
 /// An image that was skipped, and why.
@@ -193,6 +213,10 @@ fn fingerprint(images: &[PathBuf], weights_sha: &str, opts: &ExtractOptions) -> 
         serde_json::to_string(&(opts.batch_size, opts.resize, opts.precision, opts.skip_bad))
             .unwrap(),
     );
+    // Only when set, so that a partial run from before the option resumes.
+    if let Some(b) = opts.bayer {
+        h.update(format!("bayer {b}"));
+    }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
@@ -288,7 +312,7 @@ pub fn extract(
         use rayon::prelude::*;
         let decoded: Vec<Result<Planar>> = chunk
             .par_iter()
-            .map(|p| load_rgb(p).map(|img| to_chw(&img, opts.resize, &norm)))
+            .map(|p| load_image(p, opts.bayer).map(|img| to_chw(&img, opts.resize, &norm)))
             .collect();
         let mut rows = Vec::new();
         let mut skipped = Vec::new();
@@ -402,6 +426,11 @@ pub fn extract(
             "sha256": weights_sha,
         }),
         preprocessing: serde_json::json!({
+            "bayer": opts.bayer,
+            "demosaic": match opts.bayer {
+                Some(_) => "bilinear at full resolution (3x3 mean of each missing colour, clipped at the border), before the resize",
+                None => "none (images read as stored; grey repeated over RGB)",
+            },
             "resize": opts.resize,
             "filter": "triangle (bilinear, antialiased when shrinking)",
             "input": loaded.manifest.input,
@@ -474,5 +503,19 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let err = list_images(dir.path()).unwrap_err().to_string();
         assert!(err.contains(&dir.path().display().to_string()), "{err}");
+    }
+
+    #[test]
+    fn a_demosaiced_run_never_resumes_a_grey_one() {
+        let images = vec![PathBuf::from("a.png"), PathBuf::from("b.png")];
+        let mut opts = ExtractOptions::default();
+        let grey = fingerprint(&images, "sha", &opts);
+        let mut seen = vec![grey];
+        for b in Bayer::ALL {
+            opts.bayer = Some(b);
+            let fp = fingerprint(&images, "sha", &opts);
+            assert!(!seen.contains(&fp), "{b}");
+            seen.push(fp);
+        }
     }
 }

@@ -196,7 +196,7 @@ pub fn fit_netvlad(
     // 1. Normalised conv5_3 locations of every image.
     let mut locs = Vec::new();
     for (i, chunk) in images.chunks(bs).enumerate() {
-        let x = load_batch(chunk, params.resize, norm)?.to_device(device);
+        let x = load_batch(chunk, params.resize, norm, None)?.to_device(device);
         let f = tch::no_grad(|| l2n(&enc.features(&x), 1));
         let d = f.size()[1];
         locs.push(f.permute([0, 2, 3, 1]).reshape([-1, d]));
@@ -244,7 +244,7 @@ pub fn fit_netvlad(
         });
         let mut vl = Vec::new();
         for (i, chunk) in images.chunks(bs).enumerate() {
-            let x = load_batch(chunk, params.resize, norm)?.to_device(device);
+            let x = load_batch(chunk, params.resize, norm, None)?.to_device(device);
             vl.push(tch::no_grad(|| enc.vlad(&enc.features(&x))));
             progress(
                 "VLAD for whitening",

@@ -1,13 +1,15 @@
 //! The frozen CNN front-end of SPL: VGG16 conv1_1…conv5_3 + NetVLAD (+ WPCA).
 //!
 //! This crate owns everything between an image file and its descriptor:
-//! preprocessing ([`preprocess`]), the network ([`net`], exactly SPEC §3),
-//! weight manifests and strict safetensors loading ([`weights`]), fitting
-//! NetVLAD centroids and PCA whitening on a reference traversal for the
-//! offline default weights ([`fit`]), and batched, resumable extraction to
-//! `.npy` ([`extract`]). It runs on libtorch through `tch`; it must not know
+//! preprocessing ([`preprocess`]; raw Bayer images demosaiced by
+//! [`bayer`]), the network ([`net`], exactly SPEC §3), weight manifests
+//! and strict safetensors loading ([`weights`]), fitting NetVLAD centroids
+//! and PCA whitening on a reference traversal for the offline default
+//! weights ([`fit`]), and batched, resumable extraction to `.npy`
+//! ([`extract`]). It runs on libtorch through `tch`; it must not know
 //! about sequence models, matchers or evaluation.
 
+pub mod bayer;
 pub mod error;
 pub mod extract;
 pub mod fit;
@@ -15,6 +17,7 @@ pub mod net;
 pub mod preprocess;
 pub mod weights;
 
+pub use bayer::Bayer;
 pub use error::{Error, Result};
 pub use net::{Encoder, EncoderConfig, Precision};
 pub use preprocess::{InputNorm, Resize};

@@ -5,11 +5,13 @@
 //! as PIL's bilinear resize does. The normalisation comes from the weights'
 //! manifest: PyTorch-trained weights expect RGB in [0, 1] with ImageNet mean
 //! and std; Caffe-style weights (such as HED) expect BGR in 0…255 minus a
-//! per-channel mean.
+//! per-channel mean. Raw Bayer images are demosaiced at full resolution
+//! first when the caller names their pattern ([`load_image`]).
 
+use crate::bayer::{self, Bayer};
 use crate::error::{Error, Result};
 use image::imageops::FilterType;
-use image::RgbImage;
+use image::{DynamicImage, RgbImage};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -91,21 +93,43 @@ impl Resize {
 
 /// Opens and decodes an image as 8-bit RGB; the error names the file.
 pub fn load_rgb(path: &Path) -> Result<RgbImage> {
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| Error::Image {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?
-        .with_guessed_format()
-        .map_err(|e| Error::Image {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
-    let img = reader.decode().map_err(|e| Error::Image {
+    load_image(path, None)
+}
+
+/// Opens and decodes an image as 8-bit RGB; with `bayer`, the image must be
+/// a raw single-channel (8- or 16-bit grey) mosaic with that pattern, and is
+/// demosaiced bilinearly at full resolution ([`crate::bayer`]) before any
+/// resize. Errors name the file: undecodable, or (with `bayer`) a colour or
+/// grey-with-alpha image, or one under 2×2 pixels.
+pub fn load_image(path: &Path, bayer: Option<Bayer>) -> Result<RgbImage> {
+    let fail = |reason: String| Error::Image {
         path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    Ok(img.to_rgb8())
+        reason,
+    };
+    let img = image::ImageReader::open(path)
+        .map_err(|e| fail(e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| fail(e.to_string()))?
+        .decode()
+        .map_err(|e| fail(e.to_string()))?;
+    let Some(pattern) = bayer else {
+        return Ok(img.to_rgb8());
+    };
+    let (w, h) = (img.width(), img.height());
+    if w < 2 || h < 2 {
+        return Err(fail(format!(
+            "is {w}x{h}; a {pattern} Bayer mosaic needs at least 2x2 pixels"
+        )));
+    }
+    match img {
+        DynamicImage::ImageLuma8(g) => Ok(bayer::demosaic(g.as_raw(), w, h, pattern, 1)),
+        DynamicImage::ImageLuma16(g) => Ok(bayer::demosaic(g.as_raw(), w, h, pattern, 257)),
+        other => Err(fail(format!(
+            "has {:?} pixels, but a {pattern} Bayer demosaic needs a raw single-channel \
+             (8- or 16-bit grey) image; leave out the Bayer option for colour images",
+            other.color()
+        ))),
+    }
 }
 
 /// Resizes and normalises an RGB image into CHW floats (channel order as the
@@ -139,18 +163,20 @@ pub fn to_chw(img: &RgbImage, resize: Resize, norm: &InputNorm) -> (Vec<f32>, u3
     (out, tw, th)
 }
 
-/// Decodes and preprocesses several images in parallel into one
-/// `[B, 3, H, W]` float32 tensor. All images must come out at the same size
-/// (always true for [`Resize::Exact`]); the error names the first bad file.
+/// Decodes (demosaicing with `bayer`, see [`load_image`]) and preprocesses
+/// several images in parallel into one `[B, 3, H, W]` float32 tensor. All
+/// images must come out at the same size (always true for
+/// [`Resize::Exact`]); the error names the first bad file.
 pub fn load_batch(
     paths: &[std::path::PathBuf],
     resize: Resize,
     norm: &InputNorm,
+    bayer: Option<Bayer>,
 ) -> Result<tch::Tensor> {
     use rayon::prelude::*;
     let items: Vec<(Vec<f32>, u32, u32)> = paths
         .par_iter()
-        .map(|p| load_rgb(p).map(|img| to_chw(&img, resize, norm)))
+        .map(|p| load_image(p, bayer).map(|img| to_chw(&img, resize, norm)))
         .collect::<Result<_>>()?;
     let (w, h) = (items[0].1, items[0].2);
     if let Some((i, _)) = items
@@ -227,5 +253,57 @@ mod tests {
         std::fs::write(&p, b"\xff\xd8\xff\xe0 not really a jpeg").unwrap();
         let err = load_rgb(&p).unwrap_err().to_string();
         assert!(err.contains("broken.jpg"), "{err}");
+    }
+
+    /// A flat-colour image as a `pattern` sensor records it, saved as an
+    /// 8-bit grey PNG.
+    fn mosaic_png(dir: &Path, name: &str, rgb: [u8; 3], pattern: Bayer) -> std::path::PathBuf {
+        let p = dir.join(name);
+        image::GrayImage::from_fn(6, 4, |x, y| image::Luma([rgb[pattern.channel_at(x, y)]]))
+            .save(&p)
+            .unwrap();
+        p
+    }
+
+    #[test]
+    fn grey_mosaic_files_are_demosaiced_only_when_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = mosaic_png(dir.path(), "raw.png", [200, 100, 30], Bayer::Gbrg);
+        let colour = load_image(&p, Some(Bayer::Gbrg)).unwrap();
+        assert_eq!(colour.dimensions(), (6, 4));
+        assert!(colour.pixels().all(|q| q.0 == [200, 100, 30]));
+        // Without the option the mosaic is read as grey, as before.
+        let grey = load_rgb(&p).unwrap();
+        assert_eq!(grey.get_pixel(0, 0).0, [100, 100, 100]);
+        assert_eq!(grey.get_pixel(1, 0).0, [30, 30, 30]);
+        // A 16-bit mosaic.
+        let p16 = dir.path().join("raw16.png");
+        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(4, 4, |x, y| {
+            image::Luma([[200u16, 100, 30][Bayer::Rggb.channel_at(x, y)] * 257])
+        })
+        .save(&p16)
+        .unwrap();
+        let c16 = load_image(&p16, Some(Bayer::Rggb)).unwrap();
+        assert!(c16.pixels().all(|q| q.0 == [200, 100, 30]));
+    }
+
+    #[test]
+    fn bayer_on_a_colour_or_tiny_image_is_an_error_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let rgb = dir.path().join("colour.png");
+        RgbImage::from_pixel(4, 4, image::Rgb([1, 2, 3]))
+            .save(&rgb)
+            .unwrap();
+        let err = load_image(&rgb, Some(Bayer::Gbrg)).unwrap_err().to_string();
+        assert!(
+            err.contains("colour.png") && err.contains("Rgb8") && err.contains("gbrg"),
+            "{err}"
+        );
+        let thin = dir.path().join("thin.png");
+        image::GrayImage::new(1, 8).save(&thin).unwrap();
+        let err = load_image(&thin, Some(Bayer::Rggb))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("thin.png") && err.contains("1x8"), "{err}");
     }
 }

@@ -330,3 +330,74 @@ fn bf16_descriptors_agree_with_fp32() {
         "bf16 disagrees with fp32: minimum cosine {min_cos}"
     );
 }
+
+/// A colour scene as a GBRG sensor records it: one 8-bit sample a pixel.
+fn gbrg_mosaic(path: &Path, w: u32, h: u32, phase: u32) {
+    let colour = |x: u32, y: u32| {
+        [
+            ((x * 255) / w) as u8,
+            (((y + phase) * 255) / (h + phase)) as u8,
+            (255 - (x * 200) / w) as u8,
+        ]
+    };
+    let cell = [1, 2, 0, 1]; // G B / R G
+    image::GrayImage::from_fn(w, h, |x, y| {
+        image::Luma([colour(x, y)[cell[((y % 2) * 2 + x % 2) as usize]]])
+    })
+    .save(path)
+    .unwrap();
+}
+
+#[test]
+fn bayer_option_demosaics_grey_mosaics_records_it_and_refuses_colour_images() {
+    let w = default_weights();
+    let w = w.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let imgs = dir.path().join("raw");
+    std::fs::create_dir(&imgs).unwrap();
+    gbrg_mosaic(&imgs.join("f1.png"), 128, 96, 0);
+    gbrg_mosaic(&imgs.join("f2.png"), 128, 96, 40);
+    let run = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "--weights",
+            w,
+            "--images",
+            imgs.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        extract(&a)
+    };
+    let (colour, grey) = (dir.path().join("colour.npy"), dir.path().join("grey.npy"));
+    ok(run(&colour, &["--bayer", "gbrg"]));
+    ok(run(&grey, &[]));
+    let (sc, sg) = (sidecar(&colour), sidecar(&grey));
+    assert_eq!(sc["rows"], 2);
+    assert_eq!(sc["preprocessing"]["bayer"], "gbrg");
+    assert!(sc["preprocessing"]["demosaic"]
+        .as_str()
+        .unwrap()
+        .contains("bilinear"));
+    assert!(sg["preprocessing"]["bayer"].is_null());
+    // The network saw colour, not the mosaic: other descriptors.
+    let (a, b) = (
+        spl_core::npy::read_f32_2d(&colour).unwrap(),
+        spl_core::npy::read_f32_2d(&grey).unwrap(),
+    );
+    let cos = a.row(0).dot(&b.row(0));
+    assert!(cos < 0.999, "demosaiced and grey descriptors agree: {cos}");
+    // A colour image with --bayer stops, naming it.
+    std::fs::copy(
+        gardens_point().join("day_left/Image000.jpg"),
+        imgs.join("f3.jpg"),
+    )
+    .unwrap();
+    let fail = run(&dir.path().join("mixed.npy"), &["--bayer", "gbrg"]);
+    assert!(!fail.status.success());
+    let err = String::from_utf8_lossy(&fail.stderr);
+    assert!(err.contains("f3.jpg") && err.contains("gbrg"), "{err}");
+    // An unknown pattern is refused by the option parser.
+    let bad = run(&dir.path().join("bad.npy"), &["--bayer", "rgbg"]);
+    assert!(!bad.status.success());
+}

@@ -60,7 +60,6 @@ use rand::{Rng, SeedableRng};
 use spl_core::ScoreMatrix;
 use spl_encoder::extract::{self, ExtractOptions};
 use spl_encoder::weights::{self, Loaded};
-use spl_encoder::{Precision, Resize};
 use spl_eval::{
     evaluate, Convention, EvalSettings, Evaluation, GroundTruth, MethodInput, MethodResult,
     QuerySelection, QueryToReference, Tolerance,
@@ -90,13 +89,7 @@ use common::{default_weights, gardens_point};
 
 /// Descriptors of `images` in their order, through the library's extraction.
 fn extract_all(loaded: &mut Loaded, images: &[PathBuf], out: &Path) -> (Array2<f32>, f64) {
-    let opts = ExtractOptions {
-        batch_size: 8,
-        resize: Resize::default(),
-        precision: Precision::Fp32,
-        skip_bad: false,
-        force: false,
-    };
+    let opts = ExtractOptions::default();
     let side = extract::extract(
         loaded,
         images,

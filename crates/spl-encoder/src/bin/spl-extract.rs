@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_encoder::extract::{self, ExtractOptions};
-use spl_encoder::{weights, Precision, Resize};
+use spl_encoder::{weights, Bayer, Precision, Resize};
 use spl_torch::DeviceChoice;
 use std::path::PathBuf;
 
@@ -13,7 +13,7 @@ use std::path::PathBuf;
 /// Writes OUT (float32 [N, D] .npy, one row per image, in natural sort order of
 /// the file names for --images, or list order for --list) and a JSON sidecar
 /// beside it (OUT with .json: image names in row order, weights id and sha256,
-/// preprocessing, precision, device, timings). Finished batches are kept in
+/// preprocessing (resize, Bayer demosaic), precision, device, timings). Finished batches are kept in
 /// OUT.partial/ so an interrupted run resumes where it stopped.
 #[derive(Parser, Debug)]
 #[command(version, about, long_about)]
@@ -37,6 +37,12 @@ struct Args {
     /// Target size in pixels for --resize exact / shorter-side.
     #[arg(long, default_value_t = 224)]
     size: u32,
+    /// The images are raw Bayer mosaics (single-channel 8- or 16-bit) with this pattern, the
+    /// colours of the top-left 2×2 cell in reading order (Oxford RobotCar's stereo camera: gbrg):
+    /// each is demosaiced bilinearly at full resolution before the resize. Default: none, images
+    /// are read as stored. A colour image with --bayer is an error naming it.
+    #[arg(long, value_enum)]
+    bayer: Option<Bayer>,
     /// Images per forward pass.
     #[arg(long, default_value_t = 8)]
     batch_size: usize,
@@ -116,6 +122,7 @@ fn run() -> Result<()> {
         batch_size: args.batch_size,
         resize,
         precision: args.precision,
+        bayer: args.bayer,
         skip_bad: args.skip_bad,
         force: args.force,
     };
