@@ -26,6 +26,7 @@ pub mod bf16;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
+mod kernels;
 pub mod localize;
 pub mod network;
 pub mod optim;

@@ -6,6 +6,7 @@
 //! [`Plateau`] follows `torch.optim.lr_scheduler.ReduceLROnPlateau` with
 //! `threshold_mode = "rel"`, `cooldown = 0`, `eps = 1e-8`.
 
+use crate::kernels::{self, AdamStep};
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
@@ -90,17 +91,55 @@ impl Adam {
         self.update(grads);
     }
 
+    /// One step from gradients given by name (every name one of the
+    /// parameters'; a parameter without one is not updated), e.g. from a
+    /// hand-written backward pass. The gradients are only read when the
+    /// single-pass update applies, else used as scratch space.
+    ///
+    /// # Panics
+    /// On a name that is not a parameter's.
+    pub fn step_with(&mut self, mut grads: Vec<(String, Tensor)>) {
+        let mut ordered: Vec<Tensor> = self.vars.iter().map(|_| Tensor::new()).collect();
+        for (name, g) in grads.drain(..) {
+            let k = self
+                .vars
+                .binary_search_by(|(n, _)| n.as_str().cmp(&name))
+                .unwrap_or_else(|_| panic!("Adam::step_with: no parameter {name}"));
+            ordered[k] = g;
+        }
+        self.update(ordered);
+    }
+
     /// The update from one gradient per parameter (undefined: no gradient,
-    /// skipped), each used as scratch space.
+    /// skipped). Contiguous float32 CPU tensors (every parameter of a CPU
+    /// model, without weight decay) take one pass over parameter, moments
+    /// and gradient ([`crate::kernels::adam_update`]); others take libtorch
+    /// ops in place, the gradient used as scratch space.
     fn update(&mut self, grads: Vec<Tensor>) {
-        let p = self.params;
         self.step += 1;
+        let fused = self.params.weight_decay == 0.0;
+        self.update_with(grads, fused);
+    }
+
+    /// [`Adam::update`] after the step count was advanced, the single-pass
+    /// update allowed or not.
+    fn update_with(&mut self, grads: Vec<Tensor>, fused: bool) {
+        let p = self.params;
         let t = self.step as i32;
         let bc1 = 1.0 - p.beta1.powi(t);
         let bc2 = 1.0 - p.beta2.powi(t);
+        let consts = AdamStep {
+            w1: (1.0 - p.beta1) as f32,
+            w2: (1.0 - p.beta2) as f32,
+            eps: (p.eps * bc2.sqrt()) as f32,
+            scale: (-bc1 / (p.lr * bc2.sqrt())) as f32,
+        };
         tch::no_grad(|| {
             for (i, ((_, var), mut g)) in self.vars.iter_mut().zip(grads).enumerate() {
                 if !g.defined() {
+                    continue;
+                }
+                if fused && kernels::adam_update(var, &self.m[i], &self.v[i], &g, consts) {
                     continue;
                 }
                 if p.weight_decay != 0.0 {
@@ -276,6 +315,53 @@ mod tests {
         assert!((v[0] - (1.0 - 1e-3)).abs() < 1e-6, "{v:?}");
         assert!((v[1] - (-2.0 - 1e-3)).abs() < 1e-6, "{v:?}");
         assert!((v[2] - (3.0 + 1e-3)).abs() < 1e-6, "{v:?}");
+    }
+
+    #[test]
+    fn single_pass_update_agrees_with_the_libtorch_ops_over_several_steps() {
+        use tch::{Device, Kind};
+        tch::manual_seed(11);
+        // Sizes on both sides of the threshold for splitting across threads.
+        let start: Vec<Tensor> = [[300i64, 70], [1, 5], [4096, 33]]
+            .iter()
+            .map(|s| Tensor::randn(*s, (Kind::Float, Device::Cpu)))
+            .collect();
+        let params = AdamParams {
+            lr: 0.01,
+            ..Default::default()
+        };
+        let make = || {
+            let vars = start.iter().enumerate();
+            Adam::new(
+                vars.map(|(k, t)| (format!("p{k}"), t.copy())).collect(),
+                params,
+            )
+        };
+        let (mut fused, mut ops) = (make(), make());
+        for step in 0..6 {
+            let grads: Vec<Tensor> = start
+                .iter()
+                .map(|t| t.randn_like() * (0.5 + step as f64))
+                .collect();
+            fused.step += 1;
+            fused.update_with(grads.iter().map(|g| g.copy()).collect(), true);
+            ops.step += 1;
+            ops.update_with(grads, false);
+        }
+        let close = |a: &Tensor, b: &Tensor, what: &str| {
+            let scale = b.abs().max().double_value(&[]).max(1.0);
+            let d = (a - b).abs().max().double_value(&[]);
+            assert!(d <= 1e-6 * scale, "{what} differs by {d} (scale {scale})");
+        };
+        for k in 0..start.len() {
+            close(&fused.vars[k].1, &ops.vars[k].1, "parameter");
+            close(&fused.m[k], &ops.m[k], "m");
+            close(&fused.v[k], &ops.v[k], "v");
+            assert!(
+                !fused.vars[k].1.equal(&start[k]),
+                "parameter {k} not updated"
+            );
+        }
     }
 
     #[test]
