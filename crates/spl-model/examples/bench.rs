@@ -62,11 +62,11 @@ fn frames(d: &Array2<f32>) -> Frames {
     }
 }
 
-fn epochs(name: &str, d: &Array2<f32>, engine: Engine, n_epochs: usize) {
-    let n = d.nrows();
+/// A trainer on `d` after one warm-up epoch.
+fn trainer(d: &Array2<f32>, engine: Engine) -> Trainer {
     let cfg = Config {
         descriptor_dim: d.ncols(),
-        n_places: n - 9,
+        n_places: d.nrows() - 9,
         ..Config::default()
     };
     let p = TrainParams {
@@ -75,6 +75,12 @@ fn epochs(name: &str, d: &Array2<f32>, engine: Engine, n_epochs: usize) {
     };
     let mut t = Trainer::new(cfg, p, frames(d), Device::Cpu).unwrap();
     t.epoch(); // warm-up
+    t
+}
+
+fn epochs(name: &str, d: &Array2<f32>, engine: Engine, n_epochs: usize) {
+    let n = d.nrows();
+    let mut t = trainer(d, engine);
     let mut secs = vec![];
     let cpu0 = process_cpu_seconds();
     for _ in 0..n_epochs {
@@ -86,6 +92,32 @@ fn epochs(name: &str, d: &Array2<f32>, engine: Engine, n_epochs: usize) {
         "{}",
         serde_json::json!({"what": "epoch", "data": name, "frames": n, "windows": n - 9, "engine": engine, "epochs": n_epochs, "seconds_per_epoch": mean, "cpu_seconds_per_epoch": cpu, "all": secs})
     );
+}
+
+/// Epochs of two engines interleaved in one process (A/B timing on a shared
+/// machine: a change of load hits both alike); prints each one's least and
+/// median wall and CPU seconds per epoch.
+fn interleaved(name: &str, d: &Array2<f32>, engines: [Engine; 2], rounds: usize) {
+    let mut ts = engines.map(|e| trainer(d, e));
+    let (mut wall, mut cpu) = ([vec![], vec![]], [vec![], vec![]]);
+    for _ in 0..rounds {
+        for (k, t) in ts.iter_mut().enumerate() {
+            let c0 = process_cpu_seconds();
+            wall[k].push(t.epoch().seconds);
+            cpu[k].push(process_cpu_seconds() - c0);
+        }
+    }
+    let stats = |v: &[f64]| {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        serde_json::json!({"min": s[0], "median": s[s.len() / 2], "all": v})
+    };
+    for k in 0..2 {
+        println!(
+            "{}",
+            serde_json::json!({"what": "interleaved epochs", "data": name, "engine": engines[k], "rounds": rounds, "wall": stats(&wall[k]), "cpu": stats(&cpu[k])})
+        );
+    }
 }
 
 /// CPU time of this process so far (user + system, all threads), from
@@ -130,11 +162,31 @@ fn main() {
     spl_core::npy::write_f32(&out.join("gp.npy"), &gp).unwrap();
     spl_core::npy::write_f32(&out.join("nl.npy"), &nl).unwrap();
 
-    for engine in [Engine::Fast, Engine::Reference] {
+    // SPL_BENCH_ENGINES (e.g. `fast,fast-autograd`) picks the engines timed;
+    // SPL_BENCH_EPOCHS_ONLY stops after the epochs (for A/B rounds).
+    let engines: Vec<Engine> = match std::env::var("SPL_BENCH_ENGINES") {
+        Ok(list) => list
+            .split(',')
+            .map(|e| clap::ValueEnum::from_str(e, true).expect("SPL_BENCH_ENGINES"))
+            .collect(),
+        Err(_) => vec![Engine::Fast, Engine::Reference],
+    };
+    // SPL_BENCH_INTERLEAVE=ROUNDS: the first two engines' epochs
+    // interleaved instead (EPOCHS_NL rounds at Nordland size), then stop.
+    if let Ok(rounds) = std::env::var("SPL_BENCH_INTERLEAVE") {
+        let pair = [engines[0], engines[1]];
+        interleaved("gardens_point", &gp, pair, rounds.parse().unwrap());
+        interleaved("nordland", &nl, pair, e_nl);
+        return;
+    }
+    for &engine in &engines {
         epochs("gardens_point", &gp, engine, e_gp);
     }
-    for engine in [Engine::Fast, Engine::Reference] {
+    for &engine in &engines {
         epochs("nordland", &nl, engine, e_nl);
+    }
+    if std::env::var_os("SPL_BENCH_EPOCHS_ONLY").is_some() {
+        return;
     }
 
     // Inference and streaming with a Nordland-size model (weights as

@@ -43,6 +43,7 @@ fn main() {
     };
     let labels = Tensor::arange(p, (Kind::Int64, Device::Cpu));
     let mut opt = Adam::new(vs.variables().into_iter().collect(), AdamParams::default());
+    let mut ws = spl_model::Workspace::default();
     for rep in 0..reps {
         let t = Instant::now();
         opt.zero_grad();
@@ -71,6 +72,14 @@ fn main() {
         opt.backward_step(&loss);
         let t_fused = ms(t);
         println!("rep {rep}: fast forward + backward_step {t_fused:.1} ms");
+        // The trainer's form on the CPU: the hand-written backward pass.
+        let t = Instant::now();
+        let s = m.loss_and_grads(&f, &w, 10, &labels, &mut ws).unwrap();
+        let t_hand = ms(t);
+        let t = Instant::now();
+        opt.step_with(s.grads);
+        let t_step = ms(t);
+        println!("rep {rep}: hand-written forward + backward {t_hand:.1} ms, Adam {t_step:.1} ms");
         let t = Instant::now();
         opt.zero_grad();
         let lr = m

@@ -1,5 +1,6 @@
 //! Single-pass CPU loops over float32 tensor buffers, where a chain of
-//! libtorch ops would stream the same memory many times: Adam's update.
+//! libtorch ops would stream the same memory many times: Adam's update and
+//! the LSTM cell's backward step.
 //!
 //! This module is spl-model's one use of `unsafe`: libtorch offers no safe
 //! view of a tensor's buffer as a Rust slice, so [`with_f32`] takes the data
@@ -209,6 +210,122 @@ fn adam_run(p: &mut [f32], m: &mut [f32], v: &mut [f32], g: &[f32], c: AdamStep)
     adam_body(p, m, v, g, c)
 }
 
+/// The LSTM cell's backward step over a batch `[B × H]`, in one pass.
+///
+/// `gates` `[B × 4H]` holds the step's activations `i, f, g, o` and is
+/// overwritten with the gradient of the loss with respect to the
+/// pre-activations; `tc` is `tanh(c)` of the step, `c_prev` the previous
+/// cell state (`None` at the first step, whose state is zero: the `f`
+/// gradient is then 0), `dh` the gradient reaching `h`. `dc` holds the
+/// gradient reaching `c` from the next step (zeros at the last step) and is
+/// replaced by the one for the previous step (`dc·f`). Returns `false`
+/// (nothing changed) for tensors other than contiguous float32 CPU ones of
+/// these shapes.
+pub(crate) fn lstm_cell_backward(
+    gates: &Tensor,
+    tc: &Tensor,
+    c_prev: Option<&Tensor>,
+    dh: &Tensor,
+    dc: &Tensor,
+) -> bool {
+    let s = tc.size();
+    let (rows, h) = match s.as_slice() {
+        [b, h] => (*b as usize, *h as usize),
+        _ => return false,
+    };
+    let n = rows * h;
+    // (At the first step `tc` stands in for the unused previous state.)
+    let first = c_prev.is_none();
+    let c_prev = c_prev.unwrap_or(tc);
+    if gates.numel() != 4 * n || dh.numel() != n || dc.numel() != n || c_prev.numel() != n {
+        return false;
+    }
+    // (At the first step a zero factor drops the `f` gradient: a factor
+    // rather than a branch keeps the loop straight-line.)
+    let keep_f = if first { 0.0 } else { 1.0 };
+    with_f32([gates, dc], [tc, c_prev, dh], |[ga, dc], [tc, cp, dh]| {
+        let t = threads_for(4 * n);
+        let wide = row_runs(rows, t, 4 * h);
+        let narrow = row_runs(rows, t, h);
+        let parts = split_mut(ga, &wide)
+            .into_iter()
+            .zip(split_mut(dc, &narrow))
+            .zip(split(tc, &narrow))
+            .zip(split(cp, &narrow))
+            .zip(split(dh, &narrow));
+        std::thread::scope(|sc| {
+            for ((((gates, dc), tc), cp), dh) in parts {
+                let part = CellRows {
+                    gates,
+                    dc,
+                    tc,
+                    cp,
+                    dh,
+                    h,
+                    keep_f,
+                };
+                if t <= 1 {
+                    cell_backward_run(part);
+                } else {
+                    sc.spawn(move || cell_backward_run(part));
+                }
+            }
+        });
+    })
+    .is_some()
+}
+
+/// Rows of one cell backward step (see [`lstm_cell_backward`]).
+struct CellRows<'a> {
+    gates: &'a mut [f32],
+    dc: &'a mut [f32],
+    tc: &'a [f32],
+    cp: &'a [f32],
+    dh: &'a [f32],
+    h: usize,
+    /// 0 at the first step (no `f` gradient), else 1.
+    keep_f: f32,
+}
+
+#[inline(always)]
+fn cell_backward_body(x: CellRows) {
+    let h = x.h;
+    for (r, row) in x.gates.chunks_exact_mut(4 * h).enumerate() {
+        let span = r * h..(r + 1) * h;
+        let dc = &mut x.dc[span.clone()];
+        let (tc, cp, dh) = (&x.tc[span.clone()], &x.cp[span.clone()], &x.dh[span]);
+        let (gi, rest) = row.split_at_mut(h);
+        let (gf, rest) = rest.split_at_mut(h);
+        let (gg, go) = rest.split_at_mut(h);
+        let go = &mut go[..h];
+        for j in 0..h {
+            let (i, f, g, o) = (gi[j], gf[j], gg[j], go[j]);
+            let (t, d) = (tc[j], dh[j]);
+            let c = dc[j] + d * o * (1.0 - t * t);
+            go[j] = d * t * (o * (1.0 - o));
+            gi[j] = c * g * (i * (1.0 - i));
+            gg[j] = c * i * (1.0 - g * g);
+            gf[j] = c * cp[j] * (f * (1.0 - f)) * x.keep_f;
+            dc[j] = c * f;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn cell_backward_avx2(x: CellRows) {
+    cell_backward_body(x)
+}
+
+fn cell_backward_run(x: CellRows) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { cell_backward_avx2(x) };
+    }
+    cell_backward_body(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -237,5 +354,32 @@ mod tests {
         assert!(p.equal(&before), "a refused update changed the parameter");
         assert!(adam_update(&p, &m, &v, &g, C));
         assert!(!p.equal(&before));
+    }
+
+    #[test]
+    fn cell_backward_refuses_mismatched_shapes() {
+        let (b, h) = (3, 4);
+        let z = |r: i64, c: i64| Tensor::zeros([r, c], (Kind::Float, Device::Cpu));
+        assert!(!lstm_cell_backward(
+            &z(b, 3 * h),
+            &z(b, h),
+            None,
+            &z(b, h),
+            &z(b, h)
+        ));
+        assert!(!lstm_cell_backward(
+            &z(b, 4 * h),
+            &z(b, h),
+            None,
+            &z(b, h - 1),
+            &z(b, h)
+        ));
+        assert!(lstm_cell_backward(
+            &z(b, 4 * h),
+            &z(b, h),
+            None,
+            &z(b, h),
+            &z(b, h)
+        ));
     }
 }

@@ -23,6 +23,7 @@
 
 pub mod augment;
 pub mod bf16;
+mod bptt;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
@@ -35,6 +36,7 @@ pub mod train;
 pub mod windows;
 
 pub use augment::Augment;
+pub use bptt::{StepGrads, Workspace};
 pub use checkpoint::{CheckpointMeta, Preprocess, Trained};
 pub use config::{Arch, Config, Inputs};
 pub use error::{Error, Result};

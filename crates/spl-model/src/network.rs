@@ -28,7 +28,10 @@
 //! product. Autograd carries the gradients back through the shared table, so
 //! training uses the same path; where a form that is cheap forward has a slow
 //! backward pass (a column slice of a weight), training uses another (see
-//! `Lstm::input_product`). Both paths read the same parameter tensors.
+//! `Lstm::input_product`). Both paths read the same parameter tensors. On the
+//! CPU the trainer takes the gradients from a hand-written backward pass of
+//! the same computation instead ([`Model::loss_and_grads`]), tested against
+//! autograd.
 
 use crate::config::{Arch, Config};
 use crate::error::{Error, Result};
@@ -187,7 +190,7 @@ impl Frames {
     }
 
     /// The first LSTM's input `[N × in]`: `[d ; p]`, `d` or `p`.
-    fn first_input(&self) -> Tensor {
+    pub(crate) fn first_input(&self) -> Tensor {
         match (&self.descriptors, &self.positions) {
             (Some(d), Some(p)) => Tensor::cat(&[d, p], 1),
             (Some(d), None) => d.shallow_clone(),
@@ -403,9 +406,15 @@ impl Model {
 
     /// Fast path, step 1: the input-to-hidden products of every frame, once.
     pub fn frame_gates(&self, frames: &Frames) -> FrameGates {
-        let first =
-            self.first
-                .input_product(&frames.first_input(), 0, self.cfg.first_input_dim() as i64);
+        self.frame_gates_of(frames, &frames.first_input())
+    }
+
+    /// [`Model::frame_gates`] with the first LSTM's input `x1`
+    /// (`frames.first_input()`) already built.
+    pub(crate) fn frame_gates_of(&self, frames: &Frames, x1: &Tensor) -> FrameGates {
+        let first = self
+            .first
+            .input_product(x1, 0, self.cfg.first_input_dim() as i64);
         let spl = self.spl.as_ref().map(|spl| match &frames.descriptors {
             Some(d) => spl.input_product(d, self.cfg.hidden as i64, self.cfg.descriptor_dim as i64),
             None => spl.bias().unsqueeze(0),
@@ -578,9 +587,11 @@ mod tests {
             .collect()
     }
 
-    fn fast_matches_reference(arch: Arch, inputs: Inputs, windows: Windows) {
-        tch::manual_seed(7);
-        let (n, d, tw) = (24, 16, 5);
+    /// A small network (8 units, 16-d descriptors) with 24 random frames
+    /// for windows of length `tw`, its weights drawn from `seed`.
+    fn small(arch: Arch, inputs: Inputs, tw: usize, seed: i64) -> (nn::VarStore, Model, Frames) {
+        tch::manual_seed(seed);
+        let (n, d) = (24, 16);
         let cfg = Config {
             arch,
             inputs,
@@ -590,7 +601,12 @@ mod tests {
         };
         let vs = nn::VarStore::new(Device::Cpu);
         let m = Model::new(&vs.root(), cfg).unwrap();
-        let f = frames(n, d, inputs);
+        (vs, m, frames(n, d, inputs))
+    }
+
+    fn fast_matches_reference(arch: Arch, inputs: Inputs, windows: Windows) {
+        let tw = 5;
+        let (vs, m, f) = small(arch, inputs, tw, 7);
         let a = m.forward(&f, &windows, tw);
         let ga = grads(&vs, a.shallow_clone());
         let b = m.forward_reference(&f, &windows, tw);
@@ -663,6 +679,87 @@ mod tests {
                 fast_matches_reference(arch, inputs, resampled_windows(5));
             }
         }
+    }
+
+    /// The hand-written backward pass ([`Model::loss_and_grads`]) against
+    /// autograd on the fast path, for the trainer's cross-entropy loss.
+    fn hand_backward_matches_autograd(arch: Arch, inputs: Inputs, windows: Windows, tw: usize) {
+        let (vs, m, f) = small(arch, inputs, tw, 9);
+        let n = f.n;
+        let what = format!("{arch:?}/{inputs:?}/TW {tw}/{windows:?}");
+        let b = windows.len() as i64;
+        let labels =
+            (Tensor::arange(b, (Kind::Int64, Device::Cpu)) * 7).remainder((n - tw + 1) as i64);
+        let mut ws = crate::bptt::Workspace::default();
+        let hand = m
+            .loss_and_grads(&f, &windows, tw, &labels, &mut ws)
+            .unwrap();
+        // A second step in the same workspace (its buffers reused) gives
+        // the same bits.
+        let copy = |g: &Tensor| if g.defined() { g.copy() } else { Tensor::new() };
+        let copies: Vec<Tensor> = hand.grads.iter().map(|(_, g)| copy(g)).collect();
+        let again = m
+            .loss_and_grads(&f, &windows, tw, &labels, &mut ws)
+            .unwrap();
+        for ((k, g), c) in again.grads.iter().zip(&copies) {
+            assert!(!g.defined() || g.equal(c), "{k}: second step differs");
+        }
+        let logits = m.forward(&f, &windows, tw);
+        let loss = logits.cross_entropy_for_logits(&labels);
+        let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        let refs: Vec<&Tensor> = vars.iter().map(|(_, v)| v).collect();
+        let auto = Tensor::run_backward(&[&loss], &refs, false, false);
+        let d_out = (&hand.logits - &logits).abs().max().double_value(&[]);
+        assert!(d_out < 1e-5, "{what}: logits differ by {d_out}");
+        let d_loss = (hand.loss.double_value(&[]) - loss.double_value(&[])).abs();
+        assert!(d_loss < 1e-6, "{what}: loss differs by {d_loss}");
+        let mut names: Vec<&str> = hand.grads.iter().map(|(k, _)| k.as_str()).collect();
+        names.sort();
+        let want: Vec<&str> = vars.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(names, want, "{what}");
+        for ((k, _), g) in vars.iter().zip(&auto) {
+            let x = &hand.grads.iter().find(|(n, _)| n == k).unwrap().1;
+            if !g.defined() {
+                assert!(!x.defined(), "{what}: {k} has a gradient autograd does not");
+                continue;
+            }
+            assert_eq!(x.size(), g.size(), "{what}: shape of the gradient of {k}");
+            let scale = g.abs().max().double_value(&[]);
+            let dg = (x - g).abs().max().double_value(&[]);
+            assert!(
+                scale > 0.0 && dg <= 1e-4 * scale,
+                "{what}: gradient of {k} differs by {dg} (scale {scale})"
+            );
+        }
+    }
+
+    #[test]
+    fn hand_written_backward_matches_autograd_for_every_variant_and_window_list() {
+        for arch in [Arch::Spl, Arch::Deepseqslam] {
+            for inputs in [Inputs::Both, Inputs::Descriptors, Inputs::Positions] {
+                let lists = [
+                    Windows::Range {
+                        first: 0,
+                        count: 20,
+                    },
+                    Windows::Range {
+                        first: 3,
+                        count: 12,
+                    },
+                    Windows::Starts(vec![17, 3, 0, 19, 8]),
+                    resampled_windows(5),
+                ];
+                for w in lists {
+                    hand_backward_matches_autograd(arch, inputs, w, 5);
+                }
+            }
+        }
+        // A single step (no recurrent product: no gradient for weight_hh)
+        // and two steps.
+        let all = |first, count| Windows::Range { first, count };
+        hand_backward_matches_autograd(Arch::Spl, Inputs::Both, all(0, 24), 1);
+        hand_backward_matches_autograd(Arch::Deepseqslam, Inputs::Both, all(1, 20), 2);
     }
 
     #[test]

@@ -18,6 +18,7 @@
 //! uninterrupted run would on the same machine and thread count.
 
 use crate::augment::{self, Augment, Stream};
+use crate::bptt::Workspace;
 use crate::checkpoint::{self, CheckpointMeta, Preprocess, Versions};
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -40,9 +41,15 @@ static WEIGHT_INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Engine {
-    /// Input-to-hidden products once per frame ([`Model::forward`]).
+    /// Input-to-hidden products once per frame ([`Model::forward`]), the
+    /// backward pass written out on the CPU ([`Model::loss_and_grads`];
+    /// autograd elsewhere).
     #[default]
     Fast,
+    /// The fast path's forward pass with libtorch's autograd for the
+    /// gradients on every device (what `Fast` was before its hand-written
+    /// backward pass; kept to compare against).
+    FastAutograd,
     /// libtorch's fused LSTM on gathered windows ([`Model::forward_reference`]).
     Reference,
 }
@@ -176,6 +183,8 @@ pub struct Trainer {
     labels: Tensor,
     opt: Adam,
     sched: Plateau,
+    /// Buffers of the hand-written backward pass, reused between steps.
+    ws: Workspace,
     /// Epochs done.
     pub epoch: u64,
 }
@@ -278,6 +287,7 @@ impl Trainer {
             labels,
             opt,
             sched,
+            ws: Workspace::default(),
             epoch: 0,
         })
     }
@@ -388,60 +398,63 @@ impl Trainer {
         })
     }
 
-    /// Logits for a batch of windows with the configured path; for a subset
-    /// of windows, only the frames those windows touch are multiplied.
+    /// Logits for a batch of windows with the configured path (autograd).
     fn logits(&self, frames: &Frames, w: &Windows) -> Tensor {
         let tw = self.params.tw;
-        match (self.params.engine, w) {
-            (Engine::Reference, _) => self.model.forward_reference(frames, w, tw),
-            (Engine::Fast, Windows::Range { .. }) => self.model.forward(frames, w, tw),
-            (Engine::Fast, Windows::Starts(starts)) => {
-                let mut used = vec![false; frames.n];
+        if self.params.engine == Engine::Reference {
+            return self.model.forward_reference(frames, w, tw);
+        }
+        match self.compacted(frames, w, tw) {
+            Some((sub, local)) => self.model.forward(&sub, &local, tw),
+            None => self.model.forward(frames, w, tw),
+        }
+    }
+
+    /// For the fast path on a subset of windows: only the frames those
+    /// windows touch, and the windows renumbered into them (`None`: every
+    /// frame is used, run on `frames` and `w` as they are).
+    fn compacted(&self, frames: &Frames, w: &Windows, tw: usize) -> Option<(Frames, Windows)> {
+        let mut used = vec![false; frames.n];
+        match w {
+            Windows::Range { .. } => return None,
+            Windows::Starts(starts) => {
                 for &k in starts {
                     for s in 0..tw {
                         used[k as usize + s] = true;
                     }
                 }
-                let mut pos = vec![0i64; frames.n];
-                let mut frames_used = Vec::new();
-                for (f, &u) in used.iter().enumerate() {
-                    if u {
-                        pos[f] = frames_used.len() as i64;
-                        frames_used.push(f as i64);
-                    }
-                }
-                let idx = Tensor::from_slice(&frames_used).to_device(self.model.device());
-                let sub = frames.select(&idx);
-                // Windows are runs of consecutive frames, so their frames stay
-                // consecutive in the compacted table.
-                let local = Windows::Starts(starts.iter().map(|&k| pos[k as usize]).collect());
-                self.model.forward(&sub, &local, tw)
             }
-            (Engine::Fast, Windows::Frames { idx, tw: t }) => {
-                let mut used = vec![false; frames.n];
+            Windows::Frames { idx, .. } => {
                 for &f in idx {
                     used[f as usize] = true;
                 }
-                let mut pos = vec![0i64; frames.n];
-                let mut frames_used = Vec::new();
-                for (f, &u) in used.iter().enumerate() {
-                    if u {
-                        pos[f] = frames_used.len() as i64;
-                        frames_used.push(f as i64);
-                    }
-                }
-                if frames_used.len() == frames.n {
-                    return self.model.forward(frames, w, tw);
-                }
-                let sel = Tensor::from_slice(&frames_used).to_device(self.model.device());
-                let sub = frames.select(&sel);
-                let local = Windows::Frames {
-                    idx: idx.iter().map(|&f| pos[f as usize]).collect(),
-                    tw: *t,
-                };
-                self.model.forward(&sub, &local, tw)
             }
         }
+        let mut pos = vec![0i64; frames.n];
+        let mut frames_used = Vec::new();
+        for (f, &u) in used.iter().enumerate() {
+            if u {
+                pos[f] = frames_used.len() as i64;
+                frames_used.push(f as i64);
+            }
+        }
+        if frames_used.len() == frames.n {
+            return None;
+        }
+        let sel = Tensor::from_slice(&frames_used).to_device(self.model.device());
+        let local = match w {
+            // Windows are runs of consecutive frames, so their frames stay
+            // consecutive in the compacted table.
+            Windows::Starts(starts) => {
+                Windows::Starts(starts.iter().map(|&k| pos[k as usize]).collect())
+            }
+            Windows::Frames { idx, tw: t } => Windows::Frames {
+                idx: idx.iter().map(|&f| pos[f as usize]).collect(),
+                tw: *t,
+            },
+            Windows::Range { .. } => unreachable!("returned above"),
+        };
+        Some((frames.select(&sel), local))
     }
 
     /// Trains one epoch and steps the scheduler.
@@ -453,10 +466,32 @@ impl Trainer {
         let mut count = 0.0;
         let perturbed = self.perturbed_frames();
         let frames = perturbed.as_ref().unwrap_or(&self.frames);
+        let tw = self.params.tw;
         for (w, labels) in self.batches() {
-            let logits = self.logits(frames, &w);
-            let loss = logits.cross_entropy_for_logits(&labels);
-            self.opt.backward_step(&loss);
+            let by_hand = match self.params.engine {
+                Engine::Fast => match self.compacted(frames, &w, tw) {
+                    Some((sub, local)) => {
+                        self.model
+                            .loss_and_grads(&sub, &local, tw, &labels, &mut self.ws)
+                    }
+                    None => self
+                        .model
+                        .loss_and_grads(frames, &w, tw, &labels, &mut self.ws),
+                },
+                _ => None,
+            };
+            let (logits, loss) = match by_hand {
+                Some(step) => {
+                    self.opt.step_with(step.grads);
+                    (step.logits, step.loss)
+                }
+                None => {
+                    let logits = self.logits(frames, &w);
+                    let loss = logits.cross_entropy_for_logits(&labels);
+                    self.opt.backward_step(&loss);
+                    (logits, loss)
+                }
+            };
             let b = w.len() as f64;
             loss_sum += loss.double_value(&[]) * b;
             correct += logits

@@ -116,7 +116,9 @@ struct Args {
     /// synthetic positions).
     #[arg(long, value_name = "UNIT", default_value = "native", value_parser = parse_unit)]
     augment_unit: spl_model::augment::Unit,
-    /// Implementation: fast (per-frame input products) or reference (nn::lstm).
+    /// Implementation: fast (per-frame input products, backward pass written
+    /// out on the CPU), fast-autograd (the same forward pass, autograd for the
+    /// gradients) or reference (nn::lstm).
     #[arg(long, value_enum, default_value_t = Engine::Fast)]
     engine: Engine,
     /// Device.
