@@ -209,7 +209,7 @@ fn nordland_fall(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         batch: p.s.nordland_batch,
         metres: None,
         extra: Vec::new(),
-        front_note: String::new(),
+        bayer: None,
         training: training(p, p.s.nordland_batch),
     };
     netvlad_family(p, &family, &mut no_hook)?;
@@ -275,7 +275,7 @@ fn oxford_robotcar(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         ));
     }
     p.plan.data.push(format!(
-        "Oxford RobotCar: {} — reference overcast {}: {n} frames 2 m apart along its track from its first frame (SPEC §6 says 1,000 synchronised frames; the paper does not say which, the 2 m spacing is our choice); each query run synchronised to it, the query frame nearest in position to each reference frame, searching forward, at most 25 m off ({}); centre Bumblebee XB3 images as recorded (1280×960 raw Bayer GBRG, not undistorted, and not demosaiced: spl-extract reads them as grey and repeats it over RGB, and the 224×224 resize averages the mosaic); positions from INS (else GPS) interpolated to the image times, projected to local metres, each query with its own positions; ground truth by frame index, ±tolerance frames",
+        "Oxford RobotCar: {} — reference overcast {}: {n} frames 2 m apart along its track from its first frame (SPEC §6 says 1,000 synchronised frames; the paper does not say which, the 2 m spacing is our choice); each query run synchronised to it, the query frame nearest in position to each reference frame, searching forward, at most 25 m off ({}); centre Bumblebee XB3 images as recorded (1280×960 raw Bayer GBRG, not undistorted), demosaiced by spl-extract `--bayer gbrg` (bilinear at full resolution: each missing colour the mean of its 3×3 neighbours of that colour) before the 224×224 resize; positions from INS (else GPS) interpolated to the image times, projected to local metres, each query with its own positions; ground truth by frame index, ±tolerance frames",
         root.display(),
         oxford::REFERENCE,
         notes.join("; ")
@@ -299,7 +299,7 @@ fn oxford_robotcar(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         batch: None,
         metres: None,
         extra: Vec::new(),
-        front_note: " (raw Bayer images read as grey, not demosaiced)".into(),
+        bayer: Some("gbrg"),
         training: training(p, None),
     };
     netvlad_family(p, &family, &mut no_hook)?;
@@ -355,7 +355,7 @@ fn st_lucia_table(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         batch: None,
         metres: Some(st_lucia::TOLERANCE_M),
         extra: Vec::new(),
-        front_note: String::new(),
+        bayer: None,
         training: training(p, None),
     };
     netvlad_family(p, &family, &mut no_hook)?;

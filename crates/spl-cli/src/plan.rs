@@ -58,8 +58,12 @@ pub struct Settings {
 /// What a stage does.
 #[derive(Clone, Debug)]
 pub enum Action {
-    /// `spl-extract` on a list of images.
-    Extract { images: Vec<PathBuf> },
+    /// `spl-extract` on a list of images; `bayer`: their Bayer pattern
+    /// (`--bayer`), for raw mosaics to demosaic.
+    Extract {
+        images: Vec<PathBuf>,
+        bayer: Option<&'static str>,
+    },
     /// Pixel descriptors of two image lists (reference, query), in-process.
     Pixels {
         reference: Vec<PathBuf>,
@@ -678,8 +682,10 @@ pub(crate) struct Family {
     /// Ground truth by position within this many metres, else by frame index.
     pub metres: Option<f64>,
     pub extra: Vec<ExtraModel>,
-    /// Added to the front-end line (how the images were read).
-    pub front_note: String,
+    /// The Bayer pattern of raw mosaic images (Oxford RobotCar: `gbrg`):
+    /// spl-extract demosaics them (`--bayer`), the extraction keys and the
+    /// front-end line say so. `None`: images read as stored.
+    pub bayer: Option<&'static str>,
     /// The experiments' training line.
     pub training: String,
 }
@@ -736,13 +742,16 @@ pub(crate) fn netvlad_family(p: &mut Planner, f: &Family, hook: &mut PairHook) -
     let manifest_sha = p.ws.file_sha(&s.weights)?;
     let mut ext = std::collections::BTreeMap::new();
     for (t, inp) in &f.traversals {
-        let st = p.ws.stage(
-            &format!("extract-{}-{t}", f.tag),
-            json!({"tool": p.t.extract, "weights": w.sha256, "manifest": manifest_sha,
-                   "images": inp.images_sha, "precision": s.precision, "resize": "exact", "size": 224}),
-        );
+        let mut key = json!({"tool": p.t.extract, "weights": w.sha256, "manifest": manifest_sha,
+               "images": inp.images_sha, "precision": s.precision, "resize": "exact", "size": 224});
+        // Only when set: the keys of images read as stored stay as they were.
+        if let Some(b) = f.bayer {
+            key["bayer"] = json!(b);
+        }
+        let st = p.ws.stage(&format!("extract-{}-{t}", f.tag), key);
         let action = Action::Extract {
             images: inp.images.clone(),
+            bayer: f.bayer,
         };
         p.push(&st, action, 1, inp.images.len() as f64);
         ext.insert(t.as_str(), (st, inp));
@@ -751,7 +760,12 @@ pub(crate) fn netvlad_family(p: &mut Planner, f: &Family, hook: &mut PairHook) -
         "VGG16-NetVLAD, weights {}, 224×224, {}{}",
         w.line(),
         s.precision,
-        f.front_note
+        f.bayer
+            .map(|b| format!(
+                " (raw Bayer {} images demosaiced bilinearly at full resolution)",
+                b.to_uppercase()
+            ))
+            .unwrap_or_default()
     );
     // Costs grow with the frames (Gardens Point, 200 frames: 1).
     let scale = |inp: &Inputs| inp.images.len() as f64 / 200.0;
@@ -1006,7 +1020,7 @@ fn gardens_point(p: &mut Planner, opts: &spl_data::LoadOptions) -> Result<()> {
         batch: None,
         metres: None,
         extra,
-        front_note: String::new(),
+        bayer: None,
         training: format!(
             "{} epochs, full batch (all windows), Adam lr 1e-3, plateau on top-1, TW {}, positions standardised × 500, seed 0",
             s.gp_epochs, s.tw

@@ -279,7 +279,7 @@ pub fn write(
             "\n{}. Our SeqSLAM rows both show the paper's SeqSLAM number; the paper's is SeqSLAM-SAD-pixels' setting. Nordland summer→winter: ours on pixel descriptors (the mirror is 64×32), the paper's on NetVLAD.{}\n",
             paper::table_note("III"),
             if t3.iter().any(|(e, _)| e.dataset == "oxford_robotcar") {
-                " Oxford RobotCar: our 1,000 reference frames are 2 m apart and each query is synchronised to them by position (the paper does not say which frames it used), and our images are the raw Bayer frames read as grey (not demosaiced); see the Data section."
+                " Oxford RobotCar: our 1,000 reference frames are 2 m apart and each query is synchronised to them by position (the paper does not say which frames it used), and our images are the raw Bayer GBRG frames demosaiced bilinearly, not undistorted; see the Data section."
             } else {
                 ""
             }
@@ -658,7 +658,7 @@ pub fn write(
         let _ = writeln!(o, "- **Nordland full frames**: our summer→fall models were trained for {} epochs (`--large-epochs`); the paper trains up to 3,000 epochs on its larger Nordland sets. The learned models get the fall GPS log as the query's positions, which disagrees with summer's at the same frame as on winter (the Data section gives the measured disagreement).", s.large_epochs);
     }
     if all_rs.iter().any(|(e, _)| e.dataset == "oxford_robotcar") {
-        let _ = writeln!(o, "- **Oxford RobotCar**: the paper does not say which 1,000 frames it used; ours are 2 m apart along the overcast run from its first frame, each query synchronised to them by position, and the images are raw Bayer frames read as grey (no demosaicing, no colour), which weakens the NetVLAD front-end.");
+        let _ = writeln!(o, "- **Oxford RobotCar**: the paper does not say which 1,000 frames it used; ours are 2 m apart along the overcast run from its first frame, each query synchronised to them by position, and the images are the raw Bayer GBRG frames demosaiced bilinearly by spl-extract (`--bayer gbrg`) but not undistorted (the paper does not say how it prepared them).");
     }
     if all_rs.iter().any(|(e, _)| e.metres.is_some()) {
         let _ = writeln!(o, "- **St Lucia**: the learned models get the query traversal's own GPS as positions (the only positions a St Lucia query has) and are judged within 20 m of the query's GPS, so SPL and BL can localise largely from positions; compare *SPL-positions-only* in the St Lucia section.");

@@ -66,7 +66,7 @@ fn match_cmd<S: AsRef<std::ffi::OsStr>>(
 pub fn run_one(ws: &Workspace, s: &Settings, p: &Planned) -> Result<()> {
     let threads = s.threads_per_job.to_string();
     ws.run_stage(&p.stage, |dir| match &p.action {
-        Action::Extract { images } => {
+        Action::Extract { images, bayer } => {
             let list = dir.join("images.txt");
             let text: String = images
                 .iter()
@@ -83,6 +83,9 @@ pub fn run_one(ws: &Workspace, s: &Settings, p: &Planned) -> Result<()> {
                 .arg(&out)
                 .args(["--precision", &s.precision, "--device", &s.device])
                 .args(["--threads", &threads, "--quiet"]);
+            if let Some(b) = bayer {
+                c.args(["--bayer", b]);
+            }
             if out.exists() {
                 c.arg("--force");
             }

@@ -388,3 +388,80 @@ fn dry_run_says_data_missing_for_absent_datasets() {
     }
     assert!(!stdout.contains("present"), "{stdout}");
 }
+
+/// Oxford RobotCar's extraction stages run spl-extract with `--bayer gbrg`
+/// (its frames are raw GBRG mosaics, demosaiced before the resize), Gardens
+/// Point's without. The tools are stand-ins that fail, so the run stops
+/// after the extraction phase; only the command lines in the stages' logs
+/// are looked at.
+#[test]
+fn oxford_extraction_demosaics_gbrg_and_gardens_point_does_not() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cache, mirror, out, bin) = (
+        tmp.path().join("data"),
+        tmp.path().join("mirror"),
+        tmp.path().join("out"),
+        tmp.path().join("bin"),
+    );
+    std::fs::create_dir_all(&mirror).unwrap();
+    std::fs::create_dir_all(&bin).unwrap();
+    spl_data::fixtures::gardens_point(&cache, 200);
+    for (run, _) in spl_data::oxford::RUNS {
+        spl_data::fixtures::oxford_run(&cache, run, 2100, 20.0);
+    }
+    for tool in [
+        "spl-extract",
+        "spl-train",
+        "spl-localize",
+        "spl-match",
+        "spl-eval",
+        "spl-perturb",
+    ] {
+        use std::os::unix::fs::PermissionsExt;
+        let p = bin.join(tool);
+        std::fs::write(&p, "#!/bin/sh\necho stand-in\nexit 1\n").unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let weights = fake_weights(tmp.path());
+    let o = spl()
+        .arg("reproduce")
+        .args(["--skip-nordland", "--skip-st-lucia", "--skip-timing"])
+        .args(["--skip-sweeps", "--jobs", "1", "--device", "cpu"])
+        .arg("--weights")
+        .arg(&weights)
+        .arg("--bin-dir")
+        .arg(&bin)
+        .arg("--out")
+        .arg(&out)
+        .env("SPL_DATA_CACHE", &cache)
+        .env("SPL_DATA_MIRROR", &mirror)
+        .output()
+        .unwrap();
+    assert!(
+        !o.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Stage folders are `<name>-<key>`; each holds the command in log.txt.
+    let logs: std::collections::BTreeMap<String, String> = std::fs::read_dir(out.join("cache"))
+        .unwrap()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let stage = name.rsplit_once('-')?.0.to_string();
+            let log = std::fs::read_to_string(e.path().join("log.txt")).ok()?;
+            stage.starts_with("extract-").then_some((stage, log))
+        })
+        .collect();
+    for t in ["overcast", "sunlight", "night"] {
+        let log = &logs[&format!("extract-oxford-{t}")];
+        assert!(log.contains(r#""--bayer" "gbrg""#), "{log}");
+    }
+    for t in ["day_left", "day_right", "night_right"] {
+        let log = &logs[&format!("extract-gp-{t}")];
+        assert!(
+            log.contains("spl-extract") && !log.contains("--bayer"),
+            "{log}"
+        );
+    }
+}
