@@ -114,78 +114,81 @@ pub enum StreamPrecision {
     /// The model's float32 weights (results equal [`score_traversal`]'s).
     #[default]
     Fp32,
-    /// Every weight rounded to bfloat16 (half the bytes read per frame;
-    /// float32 inputs, states and sums), the network run in plain Rust
-    /// ([`crate::bf16::StreamNet`]): faster, and the scores move slightly.
+    /// The per-frame input weights rounded to bfloat16 (half the bytes read
+    /// per frame; float32 inputs, sums and everything else): faster, and the
+    /// scores move slightly (see [`crate::bf16`]).
     Bf16,
 }
 
+/// The per-frame input products of a [`Streamer`] in bfloat16: the first
+/// LSTM's `weight_ih_l0` and, below it, SPL's descriptor block of its
+/// `weight_ih_l0` padded with zero columns to the first LSTM's input
+/// `[d ; p]` (descriptors come first in both), so one product serves both.
+struct Bf16Inputs {
+    weights: crate::bf16::Bf16Matrix,
+    bias: Vec<f32>,
+    /// Rows of the first LSTM (`4H`).
+    first_rows: i64,
+    threads: usize,
+}
+
 fn to_vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.contiguous().view(-1).to_device(Device::Cpu)).expect("float32 tensor")
+    Vec::<f32>::try_from(t.contiguous().view(-1)).expect("float32 tensor")
 }
 
-/// The model's weights in the layouts [`crate::bf16::StreamNet`] takes.
-fn net_weights(model: &Model) -> crate::bf16::NetWeights {
-    let cfg = model.config();
-    tch::no_grad(|| {
-        let first = &model.first;
-        let bias = |l: &crate::network::Lstm| &l.b_ih + &l.b_hh;
-        let cols = first.w_ih.size()[1];
-        let mut w = vec![first.w_ih.shallow_clone()];
-        let mut b = vec![bias(first)];
-        let spl = model.spl.as_ref().map(|spl| {
-            let (h, d) = (cfg.hidden as i64, cfg.descriptor_dim as i64);
-            let rec = Tensor::cat(&[spl.w_ih.narrow(1, 0, h), spl.w_hh.shallow_clone()], 1);
-            let own_bias = if cfg.inputs.descriptors() {
-                // Descriptors come first in `[d ; p]`: pad the positions' columns.
-                w.push(spl.w_ih.narrow(1, h, d).constant_pad_nd([0, cols - d]));
-                b.push(bias(spl));
-                None
-            } else {
-                Some(to_vec(&bias(spl)))
-            };
-            (to_vec(&rec), own_bias)
+impl Bf16Inputs {
+    fn new(model: &Model) -> Self {
+        let cfg = model.config();
+        tch::no_grad(|| {
+            let first = &model.first;
+            let cols = first.w_ih.size()[1];
+            let mut w = vec![first.w_ih.shallow_clone()];
+            let mut b = vec![&first.b_ih + &first.b_hh];
+            if let Some(spl) = &model.spl {
+                if cfg.inputs.descriptors() {
+                    let (h, d) = (cfg.hidden as i64, cfg.descriptor_dim as i64);
+                    let wd = spl.w_ih.narrow(1, h, d);
+                    w.push(wd.constant_pad_nd([0, cols - d]));
+                    b.push(&spl.b_ih + &spl.b_hh);
+                }
+            }
+            let w = Tensor::cat(&w, 0).to_device(Device::Cpu);
+            let rows = w.size()[0] as usize;
+            Bf16Inputs {
+                weights: crate::bf16::Bf16Matrix::from_f32(rows, cols as usize, &to_vec(&w)),
+                bias: to_vec(&Tensor::cat(&b, 0).to_device(Device::Cpu)),
+                first_rows: first.w_ih.size()[0],
+                threads: tch::get_num_threads().max(1) as usize,
+            }
+        })
+    }
+
+    /// The frame gates of one frame (as [`Model::frame_gates_frozen`]).
+    fn frame_gates(&self, model: &Model, frame: &Frames) -> crate::network::FrameGates {
+        let x = match (&frame.descriptors, &frame.positions) {
+            (Some(d), Some(p)) => Tensor::cat(&[d, p], 1),
+            (Some(d), None) => d.shallow_clone(),
+            (None, Some(p)) => p.shallow_clone(),
+            (None, None) => unreachable!("Model::check_frames rejects frames without inputs"),
+        };
+        let mut out = vec![0f32; self.weights.rows()];
+        self.weights.gemv(
+            &to_vec(&x.to_device(Device::Cpu)),
+            Some(&self.bias),
+            &mut out,
+            self.threads,
+        );
+        let g = Tensor::from_slice(&out)
+            .view([1, -1])
+            .to_device(model.device());
+        let n = self.first_rows;
+        let spl = model.spl.as_ref().map(|spl| match g.size()[1] > n {
+            true => g.narrow(1, n, n),
+            false => (&spl.b_ih + &spl.b_hh).unsqueeze(0),
         });
-        crate::bf16::NetWeights {
-            hidden: cfg.hidden,
-            input: (
-                to_vec(&Tensor::cat(&w, 0)),
-                cols as usize,
-                to_vec(&Tensor::cat(&b, 0)),
-            ),
-            w_hh1: to_vec(&first.w_hh),
+        crate::network::FrameGates {
+            first: g.narrow(1, 0, n),
             spl,
-            head: (
-                to_vec(&model.head.ws),
-                to_vec(model.head.bs.as_ref().expect("head bias")),
-            ),
-        }
-    })
-}
-
-/// The first LSTM's input `[d ; p]` of one frame.
-fn first_input(frame: &Frames) -> Tensor {
-    match (&frame.descriptors, &frame.positions) {
-        (Some(d), Some(p)) => Tensor::cat(&[d, p], 1),
-        (Some(d), None) => d.shallow_clone(),
-        (None, Some(p)) => p.shallow_clone(),
-        (None, None) => unreachable!("Model::check_frames rejects frames without inputs"),
-    }
-}
-
-/// The best place of a logit vector and its score.
-fn best_of(logits: &[f32], kind: ScoreKind) -> (usize, f32) {
-    let (mut c, mut top) = (0, f32::NEG_INFINITY);
-    for (i, &v) in logits.iter().enumerate() {
-        if v > top {
-            (c, top) = (i, v);
-        }
-    }
-    match kind {
-        ScoreKind::Logit => (c, top),
-        ScoreKind::Softmax => {
-            let z: f64 = logits.iter().map(|&v| ((v - top) as f64).exp()).sum();
-            (c, (1.0 / z) as f32)
         }
     }
 }
@@ -218,7 +221,7 @@ pub struct Streamer<'a> {
     w_hh1: Tensor,
     spl_w: Option<(Tensor, Tensor)>,
     inputs: crate::network::FrozenInputs,
-    bf16: Option<crate::bf16::StreamNet>,
+    bf16: Option<Bf16Inputs>,
     // Open windows, oldest first: hidden and cell states, and steps done.
     h1: Option<Tensor>,
     c1: Option<Tensor>,
@@ -264,11 +267,7 @@ impl<'a> Streamer<'a> {
             inputs: model.frozen_input_weights(),
             bf16: match precision {
                 StreamPrecision::Fp32 => None,
-                StreamPrecision::Bf16 => Some(crate::bf16::StreamNet::new(
-                    net_weights(model),
-                    tw,
-                    tch::get_num_threads().max(1) as usize,
-                )),
+                StreamPrecision::Bf16 => Some(Bf16Inputs::new(model)),
             },
             h1: None,
             c1: None,
@@ -291,12 +290,10 @@ impl<'a> Streamer<'a> {
         }
         self.model.check_frames(frame, "streamed frame")?;
         let out = tch::no_grad(|| {
-            if let Some(net) = self.bf16.as_mut() {
-                return net
-                    .push(&to_vec(&first_input(frame)))
-                    .map(|l| best_of(&l, self.kind));
-            }
-            let g = self.model.frame_gates_frozen(frame, &self.inputs);
+            let g = match &self.bf16 {
+                Some(b) => b.frame_gates(self.model, frame),
+                None => self.model.frame_gates_frozen(frame, &self.inputs),
+            };
             // Open a new window with a zero state: its first step has no
             // recurrent term, which is what the zero rows give.
             let grow = |t: &Option<Tensor>, width: i64| -> Tensor {
@@ -403,22 +400,8 @@ mod tests {
     use crate::config::{Arch, Config, Inputs};
     use tch::{nn, Kind};
 
-    const VARIANTS: [(Arch, Inputs); 5] = [
-        (Arch::Spl, Inputs::Both),
-        (Arch::Spl, Inputs::Descriptors),
-        (Arch::Spl, Inputs::Positions),
-        (Arch::Deepseqslam, Inputs::Both),
-        (Arch::Deepseqslam, Inputs::Descriptors),
-    ];
-
-    /// Streams `n` random frames through a float32 and a bfloat16 streamer;
-    /// with `rounded`, the model's weights are rounded to bfloat16 first (so
-    /// both see the same weights).
-    fn both_precisions(
-        arch: Arch,
-        inputs: Inputs,
-        rounded: bool,
-    ) -> (Vec<StreamMatch>, Vec<StreamMatch>) {
+    /// Streams `n` random frames through a float32 and a bfloat16 streamer.
+    fn both_precisions(arch: Arch, inputs: Inputs) -> (Vec<StreamMatch>, Vec<StreamMatch>) {
         let (n, d, tw) = (24usize, 96usize, 4usize);
         tch::manual_seed(11);
         let vs = nn::VarStore::new(Device::Cpu);
@@ -430,14 +413,6 @@ mod tests {
             n_places: 30,
         };
         let model = Model::new(&vs.root(), cfg).unwrap();
-        if rounded {
-            tch::no_grad(|| {
-                for (_, mut v) in vs.variables() {
-                    let r = v.to_kind(Kind::BFloat16).to_kind(Kind::Float);
-                    v.copy_(&r);
-                }
-            });
-        }
         let o = (Kind::Float, Device::Cpu);
         let desc = Tensor::randn([n as i64, d as i64], o);
         let frames = Frames {
@@ -458,8 +433,14 @@ mod tests {
 
     #[test]
     fn bf16_stream_stays_close_to_fp32_for_every_variant() {
-        for (arch, inputs) in VARIANTS {
-            let (a, b) = both_precisions(arch, inputs, false);
+        for (arch, inputs) in [
+            (Arch::Spl, Inputs::Both),
+            (Arch::Spl, Inputs::Descriptors),
+            (Arch::Spl, Inputs::Positions),
+            (Arch::Deepseqslam, Inputs::Both),
+            (Arch::Deepseqslam, Inputs::Descriptors),
+        ] {
+            let (a, b) = both_precisions(arch, inputs);
             assert_eq!(a.len(), 21);
             assert_eq!(a.len(), b.len());
             let mut same = 0;
@@ -485,32 +466,6 @@ mod tests {
             // Rounding did happen where there are input weights to round.
             if inputs.descriptors() {
                 assert!(moved > 0.0, "{arch:?}/{inputs:?}: bf16 changed nothing");
-            }
-        }
-    }
-
-    #[test]
-    fn bf16_stream_equals_fp32_on_weights_already_in_bf16() {
-        // The same weights on both sides: only the order of float32 sums
-        // differs, so every step of the Rust network (input products, the
-        // open windows' recurrence, SPL's two inputs, the head, the score)
-        // must match libtorch's.
-        for (arch, inputs) in VARIANTS {
-            let (a, b) = both_precisions(arch, inputs, true);
-            assert_eq!(a.len(), b.len());
-            for (x, y) in a.iter().zip(&b) {
-                assert_eq!(
-                    x.reference, y.reference,
-                    "{arch:?}/{inputs:?} frame {}",
-                    x.frame
-                );
-                assert!(
-                    (x.score - y.score).abs() < 1e-4 * x.score.abs().max(1.0),
-                    "{arch:?}/{inputs:?} frame {}: {} vs {}",
-                    x.frame,
-                    x.score,
-                    y.score
-                );
             }
         }
     }

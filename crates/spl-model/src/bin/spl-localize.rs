@@ -18,7 +18,7 @@ use std::time::Instant;
 /// per line, comma- or space-separated, descriptor values then x,y when the
 /// model uses positions), printing `frame,reference,score,latency_ms` per
 /// frame; matches.csv and run.json (with latency statistics) are written too.
-/// `--precision bf16` streams with bfloat16 weights (faster, approximate).
+/// `--precision bf16` streams with bfloat16 input weights (faster, approximate).
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -43,9 +43,9 @@ struct Args {
     /// Feed frames one at a time to the streaming localiser.
     #[arg(long)]
     stream: bool,
-    /// With --stream: precision of the weights. `bf16` rounds every weight to
-    /// bfloat16 (half the bytes read per frame, faster; inputs, states and sums
-    /// stay float32, scores move slightly); `fp32` gives the batch mode's results.
+    /// With --stream: precision of the per-frame input weights. `bf16` rounds
+    /// them to bfloat16 (half the bytes read per frame, faster; sums stay
+    /// float32, scores move slightly); `fp32` gives the batch mode's results.
     #[arg(long, value_enum, default_value_t = StreamPrecision::Fp32)]
     precision: StreamPrecision,
     /// Device.
