@@ -3,7 +3,7 @@
 //!
 //! usage: probe_stream [threads] [frames]
 use spl_model::network::Frames;
-use spl_model::{Config, Model, ScoreKind, StreamPrecision, Streamer};
+use spl_model::{Config, Model, ScoreKind, Streamer};
 use std::time::Instant;
 use tch::{nn, Device, Kind, Tensor};
 
@@ -30,40 +30,23 @@ fn main() {
     )
     .unwrap();
     let frames: Vec<Frames> = (0..f.n).map(|i| f.narrow(i, 1)).collect();
-    // Float32 and bfloat16 input weights, alternately (the machine may be
-    // shared: alternate rounds show the spread), and how often they agree.
-    let mut reference: Option<Vec<usize>> = None;
-    for precision in [StreamPrecision::Fp32, StreamPrecision::Bf16].repeat(2) {
-        let mut st = Streamer::with_precision(&m, 10, ScoreKind::Softmax, precision).unwrap();
-        let mut lat = Vec::new();
-        let mut best = Vec::new();
-        for fr in &frames {
-            let t = Instant::now();
-            if let Some(r) = st.push(fr).unwrap() {
-                lat.push(t.elapsed().as_secs_f64() * 1e3);
-                best.push(r.reference);
-            }
+    let mut st = Streamer::new(&m, 10, ScoreKind::Softmax).unwrap();
+    let mut lat = Vec::new();
+    for fr in &frames {
+        let t = Instant::now();
+        if st.push(fr).unwrap().is_some() {
+            lat.push(t.elapsed().as_secs_f64() * 1e3);
         }
-        let same = match &reference {
-            None => {
-                reference = Some(best);
-                String::new()
-            }
-            Some(r) => {
-                let n = r.iter().zip(&best).filter(|(a, b)| a == b).count();
-                format!(", same best match as the first fp32 round: {n}/{}", r.len())
-            }
-        };
-        let warm = &mut lat[50..];
-        warm.sort_by(|a, b| a.total_cmp(b));
-        println!(
-            "threads {} {precision:?}: push mean {:.3} ms, median {:.3} ms over {} frames{same}",
-            rt.threads,
-            warm.iter().sum::<f64>() / warm.len() as f64,
-            warm[warm.len() / 2],
-            warm.len()
-        );
     }
+    let warm = &mut lat[50..];
+    warm.sort_by(|a, b| a.total_cmp(b));
+    println!(
+        "threads {}: push mean {:.3} ms, median {:.3} ms over {} frames",
+        rt.threads,
+        warm.iter().sum::<f64>() / warm.len() as f64,
+        warm[warm.len() / 2],
+        warm.len()
+    );
     let time = |name: &str, f: &dyn Fn() -> Tensor| {
         let _ = f();
         let mut v: Vec<f64> = (0..200)

@@ -14,15 +14,12 @@
 //!   other speeds, noise and drift on the reference positions), off by default;
 //! - [`checkpoint`]: safetensors + JSON checkpoints, strict loading;
 //! - [`localize`]: score matrices `[reference frames × query frames]` and
-//!   the frame-by-frame [`localize::Streamer`];
-//! - [`bf16`]: bfloat16-weight matrix–vector products for the streamer's
-//!   optional half-size input weights.
+//!   the frame-by-frame [`localize::Streamer`].
 //!
 //! It links libtorch (through `tch`) and builds on `spl-core`'s types; it must
 //! not depend on the encoder (descriptors come in as `.npy` files).
 
 pub mod augment;
-pub mod bf16;
 mod bptt;
 pub mod checkpoint;
 pub mod config;
@@ -40,7 +37,7 @@ pub use bptt::{StepGrads, Workspace};
 pub use checkpoint::{CheckpointMeta, Preprocess, Trained};
 pub use config::{Arch, Config, Inputs};
 pub use error::{Error, Result};
-pub use localize::{score_traversal, ScoreKind, StreamMatch, StreamPrecision, Streamer};
+pub use localize::{score_traversal, ScoreKind, StreamMatch, Streamer};
 pub use network::{Frames, Model, Windows};
 pub use positions::{read_positions, PositionMode, PositionTransform};
 pub use train::{Engine, EpochLog, TrainParams, TrainRun, Trainer};

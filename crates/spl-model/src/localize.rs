@@ -107,92 +107,6 @@ pub fn best_matches(
     Ok(out)
 }
 
-/// Precision of the weights a [`Streamer`] multiplies each frame by.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum StreamPrecision {
-    /// The model's float32 weights (results equal [`score_traversal`]'s).
-    #[default]
-    Fp32,
-    /// The per-frame input weights rounded to bfloat16 (half the bytes read
-    /// per frame; float32 inputs, sums and everything else): faster, and the
-    /// scores move slightly (see [`crate::bf16`]).
-    Bf16,
-}
-
-/// The per-frame input products of a [`Streamer`] in bfloat16: the first
-/// LSTM's `weight_ih_l0` and, below it, SPL's descriptor block of its
-/// `weight_ih_l0` padded with zero columns to the first LSTM's input
-/// `[d ; p]` (descriptors come first in both), so one product serves both.
-struct Bf16Inputs {
-    weights: crate::bf16::Bf16Matrix,
-    bias: Vec<f32>,
-    /// Rows of the first LSTM (`4H`).
-    first_rows: i64,
-    threads: usize,
-}
-
-fn to_vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.contiguous().view(-1)).expect("float32 tensor")
-}
-
-impl Bf16Inputs {
-    fn new(model: &Model) -> Self {
-        let cfg = model.config();
-        tch::no_grad(|| {
-            let first = &model.first;
-            let cols = first.w_ih.size()[1];
-            let mut w = vec![first.w_ih.shallow_clone()];
-            let mut b = vec![&first.b_ih + &first.b_hh];
-            if let Some(spl) = &model.spl {
-                if cfg.inputs.descriptors() {
-                    let (h, d) = (cfg.hidden as i64, cfg.descriptor_dim as i64);
-                    let wd = spl.w_ih.narrow(1, h, d);
-                    w.push(wd.constant_pad_nd([0, cols - d]));
-                    b.push(&spl.b_ih + &spl.b_hh);
-                }
-            }
-            let w = Tensor::cat(&w, 0).to_device(Device::Cpu);
-            let rows = w.size()[0] as usize;
-            Bf16Inputs {
-                weights: crate::bf16::Bf16Matrix::from_f32(rows, cols as usize, &to_vec(&w)),
-                bias: to_vec(&Tensor::cat(&b, 0).to_device(Device::Cpu)),
-                first_rows: first.w_ih.size()[0],
-                threads: tch::get_num_threads().max(1) as usize,
-            }
-        })
-    }
-
-    /// The frame gates of one frame (as [`Model::frame_gates_frozen`]).
-    fn frame_gates(&self, model: &Model, frame: &Frames) -> crate::network::FrameGates {
-        let x = match (&frame.descriptors, &frame.positions) {
-            (Some(d), Some(p)) => Tensor::cat(&[d, p], 1),
-            (Some(d), None) => d.shallow_clone(),
-            (None, Some(p)) => p.shallow_clone(),
-            (None, None) => unreachable!("Model::check_frames rejects frames without inputs"),
-        };
-        let mut out = vec![0f32; self.weights.rows()];
-        self.weights.gemv(
-            &to_vec(&x.to_device(Device::Cpu)),
-            Some(&self.bias),
-            &mut out,
-            self.threads,
-        );
-        let g = Tensor::from_slice(&out)
-            .view([1, -1])
-            .to_device(model.device());
-        let n = self.first_rows;
-        let spl = model.spl.as_ref().map(|spl| match g.size()[1] > n {
-            true => g.narrow(1, n, n),
-            false => (&spl.b_ih + &spl.b_hh).unsqueeze(0),
-        });
-        crate::network::FrameGates {
-            first: g.narrow(1, 0, n),
-            spl,
-        }
-    }
-}
-
 /// One streaming result.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StreamMatch {
@@ -221,7 +135,6 @@ pub struct Streamer<'a> {
     w_hh1: Tensor,
     spl_w: Option<(Tensor, Tensor)>,
     inputs: crate::network::FrozenInputs,
-    bf16: Option<Bf16Inputs>,
     // Open windows, oldest first: hidden and cell states, and steps done.
     h1: Option<Tensor>,
     c1: Option<Tensor>,
@@ -231,18 +144,8 @@ pub struct Streamer<'a> {
 }
 
 impl<'a> Streamer<'a> {
-    /// A streamer over a trained model with window length `tw` (float32).
+    /// A streamer over a trained model with window length `tw`.
     pub fn new(model: &'a Model, tw: usize, kind: ScoreKind) -> Result<Self> {
-        Self::with_precision(model, tw, kind, StreamPrecision::Fp32)
-    }
-
-    /// A streamer whose per-frame input weights have the given precision.
-    pub fn with_precision(
-        model: &'a Model,
-        tw: usize,
-        kind: ScoreKind,
-        precision: StreamPrecision,
-    ) -> Result<Self> {
         if tw == 0 {
             return Err(Error::param("tw", 0, "must be at least 1"));
         }
@@ -265,10 +168,6 @@ impl<'a> Streamer<'a> {
             w_hh1,
             spl_w,
             inputs: model.frozen_input_weights(),
-            bf16: match precision {
-                StreamPrecision::Fp32 => None,
-                StreamPrecision::Bf16 => Some(Bf16Inputs::new(model)),
-            },
             h1: None,
             c1: None,
             h2: None,
@@ -290,10 +189,7 @@ impl<'a> Streamer<'a> {
         }
         self.model.check_frames(frame, "streamed frame")?;
         let out = tch::no_grad(|| {
-            let g = match &self.bf16 {
-                Some(b) => b.frame_gates(self.model, frame),
-                None => self.model.frame_gates_frozen(frame, &self.inputs),
-            };
+            let g = self.model.frame_gates_frozen(frame, &self.inputs);
             // Open a new window with a zero state: its first step has no
             // recurrent term, which is what the zero rows give.
             let grow = |t: &Option<Tensor>, width: i64| -> Tensor {
@@ -390,83 +286,6 @@ impl StreamStats {
             median_ms: at(0.5),
             p95_ms: at(0.95),
             max_ms: at(1.0),
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::{Arch, Config, Inputs};
-    use tch::{nn, Kind};
-
-    /// Streams `n` random frames through a float32 and a bfloat16 streamer.
-    fn both_precisions(arch: Arch, inputs: Inputs) -> (Vec<StreamMatch>, Vec<StreamMatch>) {
-        let (n, d, tw) = (24usize, 96usize, 4usize);
-        tch::manual_seed(11);
-        let vs = nn::VarStore::new(Device::Cpu);
-        let cfg = Config {
-            arch,
-            inputs,
-            descriptor_dim: d,
-            hidden: 16,
-            n_places: 30,
-        };
-        let model = Model::new(&vs.root(), cfg).unwrap();
-        let o = (Kind::Float, Device::Cpu);
-        let desc = Tensor::randn([n as i64, d as i64], o);
-        let frames = Frames {
-            descriptors: inputs
-                .descriptors()
-                .then(|| &desc / desc.norm_scalaropt_dim(2, [1], true)),
-            positions: inputs.positions().then(|| Tensor::randn([n as i64, 2], o)),
-            n,
-        };
-        let run = |p| {
-            let mut st = Streamer::with_precision(&model, tw, ScoreKind::Logit, p).unwrap();
-            (0..n)
-                .filter_map(|i| st.push(&frames.narrow(i, 1)).unwrap())
-                .collect::<Vec<_>>()
-        };
-        (run(StreamPrecision::Fp32), run(StreamPrecision::Bf16))
-    }
-
-    #[test]
-    fn bf16_stream_stays_close_to_fp32_for_every_variant() {
-        for (arch, inputs) in [
-            (Arch::Spl, Inputs::Both),
-            (Arch::Spl, Inputs::Descriptors),
-            (Arch::Spl, Inputs::Positions),
-            (Arch::Deepseqslam, Inputs::Both),
-            (Arch::Deepseqslam, Inputs::Descriptors),
-        ] {
-            let (a, b) = both_precisions(arch, inputs);
-            assert_eq!(a.len(), 21);
-            assert_eq!(a.len(), b.len());
-            let mut same = 0;
-            let mut moved = 0f32;
-            for (x, y) in a.iter().zip(&b) {
-                assert_eq!(x.frame, y.frame);
-                // Best logits: bf16 weights move them by rounding only.
-                assert!(
-                    (x.score - y.score).abs() < 2e-2 * x.score.abs().max(1.0),
-                    "{arch:?}/{inputs:?} frame {}: {} vs {}",
-                    x.frame,
-                    x.score,
-                    y.score
-                );
-                moved = moved.max((x.score - y.score).abs());
-                same += (x.reference == y.reference) as usize;
-            }
-            assert!(
-                same * 10 >= a.len() * 9,
-                "{arch:?}/{inputs:?}: {same}/{}",
-                a.len()
-            );
-            // Rounding did happen where there are input weights to round.
-            if inputs.descriptors() {
-                assert!(moved > 0.0, "{arch:?}/{inputs:?}: bf16 changed nothing");
-            }
         }
     }
 }

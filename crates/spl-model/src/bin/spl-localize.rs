@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use spl_core::{Match, Matches, ScoreMatrix};
 use spl_model::localize::{self, StreamStats};
-use spl_model::{ScoreKind, StreamPrecision, Streamer, Trained};
+use spl_model::{ScoreKind, Streamer, Trained};
 use std::io::BufRead;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -18,7 +18,6 @@ use std::time::Instant;
 /// per line, comma- or space-separated, descriptor values then x,y when the
 /// model uses positions), printing `frame,reference,score,latency_ms` per
 /// frame; matches.csv and run.json (with latency statistics) are written too.
-/// `--precision bf16` streams with bfloat16 input weights (faster, approximate).
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -43,11 +42,6 @@ struct Args {
     /// Feed frames one at a time to the streaming localiser.
     #[arg(long)]
     stream: bool,
-    /// With --stream: precision of the per-frame input weights. `bf16` rounds
-    /// them to bfloat16 (half the bytes read per frame, faster; sums stay
-    /// float32, scores move slightly); `fp32` gives the batch mode's results.
-    #[arg(long, value_enum, default_value_t = StreamPrecision::Fp32)]
-    precision: StreamPrecision,
     /// Device.
     #[arg(long, value_enum, default_value_t = spl_torch::DeviceChoice::Auto)]
     device: spl_torch::DeviceChoice,
@@ -117,8 +111,7 @@ fn run(a: Args) -> Result<()> {
         record["query_frames"] = serde_json::json!(q.nrows());
         record["inference_seconds"] = serde_json::json!(infer_s);
     } else {
-        let mut streamer = Streamer::with_precision(&trained.model, tw, a.score, a.precision)?;
-        record["stream_precision"] = serde_json::to_value(a.precision).expect("serialisable");
+        let mut streamer = Streamer::new(&trained.model, tw, a.score)?;
         let mut stats = StreamStats::default();
         let mut best: Vec<Option<Match>> = Vec::new();
         let mut feed = |d: &[f32], p: Option<[f32; 2]>, idx: usize| -> Result<()> {

@@ -170,41 +170,6 @@ fn train_resume_localize_and_stream_agree() {
     let run: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(st.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["streaming_latency"]["frames"], (N - 2) as u64);
-    assert_eq!(run["stream_precision"], "fp32");
-
-    // bfloat16 input weights: recorded, and the scores move by rounding only.
-    let sb = dir.join("stream-bf16");
-    ok(bin("spl-localize")
-        .args(["--model", dir.join("full").to_str().unwrap()])
-        .args([
-            "--query",
-            d.to_str().unwrap(),
-            "--positions",
-            p.to_str().unwrap(),
-        ])
-        .args([
-            "--out",
-            sb.to_str().unwrap(),
-            "--stream",
-            "--precision",
-            "bf16",
-        ])
-        .output()
-        .unwrap());
-    let run: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sb.join("run.json")).unwrap()).unwrap();
-    assert_eq!(run["stream_precision"], "bf16");
-    let half = spl_core::Matches::read_csv(&sb.join("matches.csv")).unwrap();
-    for (q, (a, b)) in batch.best.iter().zip(&half.best).enumerate() {
-        if let (Some(a), Some(b)) = (a, b) {
-            assert!(
-                (a.score - b.score).abs() < 0.05,
-                "query {q}: {} vs {}",
-                a.score,
-                b.score
-            );
-        }
-    }
 }
 
 #[test]
