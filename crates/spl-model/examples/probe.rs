@@ -1,10 +1,10 @@
-//! Where the time of a training epoch and of a streaming step goes
-//! (development aid for docs/benchmarks/model.md).
+//! Where the time of a training epoch goes (development aid for
+//! docs/benchmarks/model.md; a streaming step's parts: `probe_stream`).
 //!
 //! usage: probe [frames] [reps] [threads]   (frames 200 = Gardens Point size)
 use spl_model::network::{Frames, Windows};
 use spl_model::optim::{Adam, AdamParams};
-use spl_model::{Config, Model, ScoreKind, Streamer};
+use spl_model::{Config, Model};
 use std::time::Instant;
 use tch::{nn, Device, Kind, Tensor};
 
@@ -159,42 +159,5 @@ fn main() {
         });
         time("head [B×512]·[512×P]", &|| hh.apply(&m.head));
     });
-
-    // Streaming: one frame at a time, and its parts.
-    let frame = f.narrow(0, 1);
-    let mut st = Streamer::new(&m, 10, ScoreKind::Softmax).unwrap();
-    for i in 0..30 {
-        st.push(&f.narrow(i, 1)).unwrap();
-    }
-    let t = Instant::now();
-    let k = 200.min(n) as usize;
-    for i in 0..k {
-        st.push(&f.narrow(i, 1)).unwrap();
-    }
-    println!("streaming push: {:.3} ms/frame", ms(t) / k as f64);
-    let fz = m.frozen_input_weights();
-    tch::no_grad(|| {
-        time("stream: frame gates (two 1×4096 GEMVs)", &|| {
-            m.frame_gates_frozen(&frame, &fz).first
-        });
-        let h = Tensor::randn([10, 512], (Kind::Float, Device::Cpu));
-        let g = Tensor::randn([10, 2048], (Kind::Float, Device::Cpu));
-        let w_t = m.first.w_hh.tr().contiguous();
-        time("stream: recurrent addmm [10×512]·[512×2048]", &|| {
-            g.addmm(&h, &w_t)
-        });
-        let h1 = Tensor::randn([1, 512], (Kind::Float, Device::Cpu));
-        time("stream: head [1×512]·[512×P] + softmax", &|| {
-            h1.apply(&m.head).softmax(1, Kind::Float)
-        });
-        let big = Tensor::randn([64 << 20], (Kind::Float, Device::Cpu));
-        let t = Instant::now();
-        let s = big.sum(Kind::Float);
-        let el = t.elapsed().as_secs_f64();
-        println!(
-            "  memory read bandwidth (sum over 256 MB): {:.1} GB/s ({})",
-            0.256 / el,
-            s.double_value(&[]).is_finite()
-        );
-    });
+    // Streaming latency and its parts: see examples/probe_stream.rs.
 }
