@@ -198,31 +198,47 @@ fn per_frame(
     out
 }
 
+/// The forward pass of [`Model::loss_and_grads`], with what its backward pass reads.
+struct Taped {
+    /// The first LSTM's input `[frames × in]`.
+    x1: Tensor,
+    /// The frame of every (step, window), time-major `[T·B]`.
+    idx: Tensor,
+    tape1: Tape,
+    tape2: Option<Tape>,
+    /// `[B × P]`.
+    logits: Tensor,
+}
+
 impl Model {
-    /// Forward pass, cross-entropy against `labels` (mean over the windows)
-    /// and the gradient of every parameter, with the backward pass written
-    /// out (see the module's documentation); the same numbers as
-    /// [`Model::forward`] and autograd, up to rounding. `None` off the CPU
-    /// (the cell's backward step is a CPU loop): use autograd there.
-    ///
-    /// The gradients live in buffers of `ws`, which the next call with the
-    /// same workspace overwrites: use them (an optimiser step) before it.
-    pub fn loss_and_grads(
+    /// Logits `[windows × P]` of the fast path without autograd, from the
+    /// training step's forward pass (in-place steps over the reused buffers
+    /// of `ws` instead of a fresh tensor per op). The same numbers as
+    /// [`Model::forward`] up to rounding; `None` off the CPU.
+    pub fn forward_inference(
         &self,
         frames: &Frames,
         windows: &Windows,
         tw: usize,
-        labels: &Tensor,
         ws: &mut Workspace,
-    ) -> Option<StepGrads> {
+    ) -> Option<Tensor> {
         if self.device() != Device::Cpu {
             return None;
         }
         let _no_grad = tch::no_grad_guard();
+        Some(self.forward_taped(frames, windows, tw, ws).logits)
+    }
+
+    fn forward_taped(
+        &self,
+        frames: &Frames,
+        windows: &Windows,
+        tw: usize,
+        ws: &mut Workspace,
+    ) -> Taped {
         let (t, b) = (tw as i64, windows.len() as i64);
         let h = self.config().hidden as i64;
         let dev = self.device();
-        let opts = (Kind::Float, dev);
         let idx = Tensor::from_slice(&windows.step_frames(tw)).to_device(dev);
         let x1 = frames.first_input();
         let gates = self.frame_gates_of(frames, &x1);
@@ -249,6 +265,50 @@ impl Model {
         let top = tape2.as_ref().unwrap_or(&tape1);
         let h_last = top.h.narrow(0, (t - 1) * b, b);
         let logits = h_last.linear(&self.head.ws, self.head.bs.as_ref());
+        Taped {
+            x1,
+            idx,
+            tape1,
+            tape2,
+            logits,
+        }
+    }
+}
+
+impl Model {
+    /// Forward pass, cross-entropy against `labels` (mean over the windows)
+    /// and the gradient of every parameter, with the backward pass written
+    /// out (see the module's documentation); the same numbers as
+    /// [`Model::forward`] and autograd, up to rounding. `None` off the CPU
+    /// (the cell's backward step is a CPU loop): use autograd there.
+    ///
+    /// The gradients live in buffers of `ws`, which the next call with the
+    /// same workspace overwrites: use them (an optimiser step) before it.
+    pub fn loss_and_grads(
+        &self,
+        frames: &Frames,
+        windows: &Windows,
+        tw: usize,
+        labels: &Tensor,
+        ws: &mut Workspace,
+    ) -> Option<StepGrads> {
+        if self.device() != Device::Cpu {
+            return None;
+        }
+        let _no_grad = tch::no_grad_guard();
+        let (t, b) = (tw as i64, windows.len() as i64);
+        let h = self.config().hidden as i64;
+        let dev = self.device();
+        let opts = (Kind::Float, dev);
+        let Taped {
+            x1,
+            idx,
+            tape1,
+            tape2,
+            logits,
+        } = self.forward_taped(frames, windows, tw, ws);
+        let top = tape2.as_ref().unwrap_or(&tape1);
+        let h_last = top.h.narrow(0, (t - 1) * b, b);
         let loss = logits.cross_entropy_for_logits(labels);
 
         // d loss / d logits = (softmax − one-hot) / B

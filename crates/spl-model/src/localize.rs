@@ -49,12 +49,16 @@ pub fn for_each_chunk(
 ) {
     let nw = crate::windows::n_windows(frames.n, tw);
     let chunk = chunk.max(1);
+    let mut ws = crate::bptt::Workspace::default();
     tch::no_grad(|| {
         let mut first = 0;
         while first < nw {
             let count = chunk.min(nw - first);
             let sub = frames.narrow(first, count + tw - 1);
-            let logits = model.forward(&sub, &Windows::Range { first: 0, count }, tw);
+            let windows = Windows::Range { first: 0, count };
+            let logits = model
+                .forward_inference(&sub, &windows, tw, &mut ws)
+                .unwrap_or_else(|| model.forward(&sub, &windows, tw));
             f(first, finish(logits, kind).to_device(Device::Cpu));
             first += count;
         }
@@ -74,12 +78,13 @@ pub fn score_traversal(
     let n_ref = p + tw - 1;
     let mut out = Array2::from_elem((n_ref, frames.n), f32::NAN);
     for_each_chunk(model, frames, tw, kind, chunk, |first, s| {
-        let a = crate::checkpoint::tensor_to_array(&s);
-        for (w, row) in a.rows().into_iter().enumerate() {
-            let q = class_to_frame(first + w, tw);
-            for (c, &v) in row.iter().enumerate() {
-                out[[class_to_frame(c, tw), q]] = v;
-            }
+        // `[P × windows]`: each class's scores are one run of query columns.
+        let a = crate::checkpoint::tensor_to_array(&s.tr());
+        let q0 = class_to_frame(first, tw);
+        for (c, row) in a.rows().into_iter().enumerate() {
+            out.row_mut(class_to_frame(c, tw))
+                .slice_mut(ndarray::s![q0..q0 + row.len()])
+                .assign(&row);
         }
     });
     Ok(out)
@@ -286,6 +291,81 @@ impl StreamStats {
             median_ms: at(0.5),
             p95_ms: at(0.95),
             max_ms: at(1.0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Arch, Config, Inputs};
+    use tch::{nn, Kind};
+
+    #[test]
+    fn score_matrix_puts_each_window_in_its_query_column_and_class_row() {
+        let (n, tw, d) = (23usize, 4usize, 8i64);
+        for arch in [Arch::Spl, Arch::Deepseqslam] {
+            tch::manual_seed(5);
+            let o = (Kind::Float, Device::Cpu);
+            let cfg = Config {
+                arch,
+                inputs: Inputs::Both,
+                descriptor_dim: d as usize,
+                hidden: 6,
+                n_places: 9,
+            };
+            let vs = nn::VarStore::new(Device::Cpu);
+            let m = Model::new(&vs.root(), cfg).unwrap();
+            let f = Frames {
+                descriptors: Some(Tensor::randn([n as i64, d], o)),
+                positions: Some(Tensor::randn([n as i64, 2], o)),
+                n,
+            };
+            let nw = n - tw + 1;
+            let all = tch::no_grad(|| {
+                m.forward(
+                    &f,
+                    &Windows::Range {
+                        first: 0,
+                        count: nw,
+                    },
+                    tw,
+                )
+                .softmax(1, Kind::Float)
+            });
+            let want = crate::checkpoint::tensor_to_array(&all);
+            // Chunks of 6 windows: several chunks and a short last one.
+            let s = score_traversal(&m, &f, tw, ScoreKind::Softmax, 6).unwrap();
+            assert_eq!(s.dim(), (9 + tw - 1, n));
+            for q in 0..n {
+                for r in 0..s.nrows() {
+                    let got = s[[r, q]];
+                    if q < tw - 1 || r < tw - 1 {
+                        assert!(got.is_nan(), "{arch:?}: [{r}, {q}] should be NaN");
+                    } else {
+                        let w = want[[q - (tw - 1), r - (tw - 1)]];
+                        assert!((got - w).abs() < 1e-6, "{arch:?}: [{r}, {q}] {got} vs {w}");
+                    }
+                }
+            }
+            let best = best_matches(&m, &f, tw, ScoreKind::Softmax, 6).unwrap();
+            for (q, b) in best.iter().enumerate() {
+                let col = s.column(q);
+                match b {
+                    None => assert!(q < tw - 1),
+                    Some((r, v)) => {
+                        let top = col
+                            .iter()
+                            .cloned()
+                            .filter(|x| x.is_finite())
+                            .fold(f32::MIN, f32::max);
+                        assert!(
+                            (v - top).abs() < 1e-6 && (col[*r] - top).abs() < 1e-6,
+                            "{arch:?}: query {q}"
+                        );
+                    }
+                }
+            }
         }
     }
 }

@@ -705,6 +705,9 @@ mod tests {
             assert!(!g.defined() || g.equal(c), "{k}: second step differs");
         }
         let logits = m.forward(&f, &windows, tw);
+        // Inference runs the same forward pass.
+        let inferred = m.forward_inference(&f, &windows, tw, &mut ws).unwrap();
+        assert!(inferred.equal(&hand.logits), "{what}: inference differs");
         let loss = logits.cross_entropy_for_logits(&labels);
         let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
         vars.sort_by(|a, b| a.0.cmp(&b.0));
