@@ -206,6 +206,8 @@ struct Taped {
     idx: Tensor,
     tape1: Tape,
     tape2: Option<Tape>,
+    /// The top layer's last hidden states `[B × H]`, the head's input.
+    h_last: Tensor,
     /// `[B × P]`.
     logits: Tensor,
 }
@@ -270,12 +272,11 @@ impl Model {
             idx,
             tape1,
             tape2,
+            h_last,
             logits,
         }
     }
-}
 
-impl Model {
     /// Forward pass, cross-entropy against `labels` (mean over the windows)
     /// and the gradient of every parameter, with the backward pass written
     /// out (see the module's documentation); the same numbers as
@@ -305,10 +306,9 @@ impl Model {
             idx,
             tape1,
             tape2,
+            h_last,
             logits,
         } = self.forward_taped(frames, windows, tw, ws);
-        let top = tape2.as_ref().unwrap_or(&tape1);
-        let h_last = top.h.narrow(0, (t - 1) * b, b);
         let loss = logits.cross_entropy_for_logits(labels);
 
         // d loss / d logits = (softmax − one-hot) / B
