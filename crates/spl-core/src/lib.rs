@@ -12,10 +12,13 @@
 pub mod atomic;
 pub mod error;
 pub mod frames;
+pub mod images;
 pub mod matcher;
 pub mod npy;
 pub mod paths;
 pub mod perturb;
+pub mod positions;
+pub mod record;
 pub mod scores;
 
 pub use atomic::{sha256_file, write_atomic};
