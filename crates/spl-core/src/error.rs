@@ -31,13 +31,18 @@ pub enum Error {
         col: usize,
         value: f32,
     },
-    /// A CSV of matches that does not parse.
+    /// A CSV (of matches, of positions) that does not parse; `line` is
+    /// 1-based and counts every line of the file.
     #[error("{path}: line {line}: {reason}")]
     Csv {
         path: PathBuf,
         line: usize,
         reason: String,
     },
+    /// A folder of images that is missing, unreadable or holds no image, or
+    /// a list of images that names none ([`crate::images`]).
+    #[error("{path}: {reason}")]
+    Images { path: PathBuf, reason: String },
     /// An invalid parameter value, named.
     #[error("invalid parameter {name} = {value}: {reason}")]
     Param {

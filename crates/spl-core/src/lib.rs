@@ -5,7 +5,9 @@
 //! score matrices `[reference × query]` (higher = better match), the best match
 //! per query, the [`Matcher`] trait every place-recognition method implements,
 //! `.npy` reading and writing, atomic file output, the original frame of each
-//! descriptor row ([`frames`]), and the query position
+//! descriptor row ([`frames`]), the image folders every tool lists frames
+//! from ([`images`]), the positions CSV the tools exchange ([`positions`]),
+//! and the query position
 //! models (noise, drift, offset, speed changes) of [`perturb`]. It must not depend on
 //! libtorch, on image decoding or on any other crate of the workspace.
 
