@@ -95,6 +95,21 @@ pub enum Error {
     /// A download that failed.
     #[error("download of {url} failed: {reason}")]
     Download { url: String, reason: String },
+    /// An error of a file format shared by the workspace (image folders, the
+    /// positions CSV), from `spl-core`; its I/O and CSV errors become
+    /// [`Error::Io`] and [`Error::Parse`].
+    #[error(transparent)]
+    Core(spl_core::Error),
+}
+
+impl From<spl_core::Error> for Error {
+    fn from(e: spl_core::Error) -> Self {
+        match e {
+            spl_core::Error::Io { path, error } => Error::Io { path, error },
+            spl_core::Error::Csv { path, line, reason } => Error::Parse { path, line, reason },
+            e => Error::Core(e),
+        }
+    }
 }
 
 fn preview(names: &[String]) -> String {

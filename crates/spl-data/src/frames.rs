@@ -1,91 +1,16 @@
-//! Image lists: natural sort order, expected frame names, and a cheap check
-//! that an image file is whole (header and end marker) without decoding it.
+//! Image lists: expected frame names, and a cheap check that an image file
+//! is whole (header and end marker) without decoding it. Which files of a
+//! folder are images, and their order, is [`spl_core::images`].
 
 use crate::error::{Error, Result};
-use std::cmp::Ordering;
+use spl_core::images::natural_cmp;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-/// Image file extensions the loaders list (lower case).
-pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "ppm", "pgm", "bmp", "tif", "tiff"];
-
-/// Compares two names in natural order: runs of digits compare by value, so
-/// `img2` < `img10` (plain byte order would put `img10` first).
-pub fn natural_cmp(a: &str, b: &str) -> Ordering {
-    let (a, b) = (a.as_bytes(), b.as_bytes());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if a[i].is_ascii_digit() && b[j].is_ascii_digit() {
-            let si = i;
-            while i < a.len() && a[i].is_ascii_digit() {
-                i += 1;
-            }
-            let sj = j;
-            while j < b.len() && b[j].is_ascii_digit() {
-                j += 1;
-            }
-            let da = trim_zeros(&a[si..i]);
-            let db = trim_zeros(&b[sj..j]);
-            let ord = da.len().cmp(&db.len()).then_with(|| da.cmp(db));
-            if ord != Ordering::Equal {
-                return ord;
-            }
-            // Equal values: fewer leading zeros first, for a total order.
-            let ord = (i - si).cmp(&(j - sj));
-            if ord != Ordering::Equal {
-                return ord;
-            }
-        } else {
-            let ord = a[i].cmp(&b[j]);
-            if ord != Ordering::Equal {
-                return ord;
-            }
-            i += 1;
-            j += 1;
-        }
-    }
-    (a.len() - i).cmp(&(b.len() - j))
-}
-
-fn trim_zeros(d: &[u8]) -> &[u8] {
-    let k = d.iter().take_while(|&&c| c == b'0').count();
-    &d[k.min(d.len().saturating_sub(1))..]
-}
-
-/// True when `path` has one of [`IMAGE_EXTENSIONS`].
-pub fn is_image(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .map(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-        .unwrap_or(false)
-}
-
-/// Image files directly in `dir`, in natural order of their file names.
-/// Hidden files (`.DS_Store`, `._x.png`) and non-images are skipped.
-pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
-    if !dir.is_dir() {
-        return Err(Error::layout(
-            dir,
-            "expected a folder of images; it is missing",
-        ));
-    }
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
-        let path = entry.path();
-        let name = entry.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with('.') || !is_image(&path) {
-            continue;
-        }
-        if !path.is_file() {
-            continue;
-        }
-        out.push(path);
-    }
-    out.sort_by(|a, b| natural_cmp(&file_name(a), &file_name(b)));
-    Ok(out)
-}
+/// The one image lister of the workspace ([`spl_core::images`] documents its
+/// rules), re-exported so that this public path, which `spl-cli` uses, keeps
+/// working.
+pub use spl_core::images::list_images;
 
 /// The file name of `p` as a string (lossy).
 pub fn file_name(p: &Path) -> String {
@@ -108,7 +33,7 @@ pub fn file_stem(p: &Path) -> String {
 /// one [`Error::UnexpectedFrames`], because either would shift the frames
 /// after it. Returns the paths in the order of `expected`.
 pub fn match_expected(dir: &Path, expected: &[String]) -> Result<Vec<PathBuf>> {
-    let found = list_images(dir)?;
+    let found = spl_core::images::list_images(dir)?;
     let mut by_stem = std::collections::HashMap::with_capacity(found.len());
     let mut dup = Vec::new();
     for p in &found {
@@ -270,16 +195,6 @@ pub fn image_info(path: &Path) -> Result<ImageInfo> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn natural_order_compares_numbers_by_value() {
-        let mut v = vec!["img10", "img2", "img1", "img001", "Image100", "Image020"];
-        v.sort_by(|a, b| natural_cmp(a, b));
-        assert_eq!(
-            v,
-            vec!["Image020", "Image100", "img1", "img001", "img2", "img10"]
-        );
-    }
 
     #[test]
     fn finds_numbering_gaps() {

@@ -18,7 +18,6 @@
 
 use crate::error::{Error, Result};
 use crate::frames;
-use crate::text;
 use crate::traversal::{PositionUnit, Positions, Traversal};
 use std::path::Path;
 
@@ -74,60 +73,24 @@ pub fn load(root: &Path, traversal: &str) -> Result<Traversal> {
     Traversal::new(NAME, traversal, images, stems, Some(positions), vec![])
 }
 
-/// Reads the synthetic positions of the dataset folder `root`.
+/// Reads the synthetic positions of the dataset folder `root` (the positions
+/// CSV of [`spl_core::positions`]).
 pub fn load_positions(root: &Path) -> Result<Positions> {
     let mut path = root.join(POSITIONS_FILE);
     if !path.is_file() && root.join(POSITIONS_FILE_DEEPSEQSLAM).is_file() {
         path = root.join(POSITIONS_FILE_DEEPSEQSLAM);
     }
-    let rows = read_xy_csv(&path)?;
-    if rows.len() != FRAMES {
+    let rows = spl_core::positions::read(&path)?;
+    if rows.nrows() != FRAMES {
         return Err(Error::LengthMismatch {
             what: format!("{}", path.display()),
             left: "positions file".into(),
-            left_len: rows.len(),
+            left_len: rows.nrows(),
             right: "Gardens Point frames".into(),
             right_len: FRAMES,
         });
     }
-    Positions::from_rows(&rows, PositionUnit::Synthetic)
-}
-
-/// Reads a headerless two-column CSV of finite floats, one row per line;
-/// blank lines are only allowed at the end.
-pub fn read_xy_csv(path: &Path) -> Result<Vec<[f64; 2]>> {
-    let text = text::read_text(path)?;
-    let (lines, _) = text::split_lines(&text);
-    let last = lines
-        .iter()
-        .rposition(|l| !l.trim().is_empty())
-        .map_or(0, |k| k + 1);
-    let mut rows = Vec::with_capacity(last);
-    for (i, line) in lines[..last].iter().enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != 2 {
-            return Err(Error::parse(
-                path,
-                i + 1,
-                format!(
-                    "expected 2 comma-separated values, found {}: `{line}`",
-                    fields.len()
-                ),
-            ));
-        }
-        let mut xy = [0.0; 2];
-        for (k, f) in fields.iter().enumerate() {
-            xy[k] = f
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    Error::parse(path, i + 1, format!("`{f}` is not a finite number"))
-                })?;
-        }
-        rows.push(xy);
-    }
-    Ok(rows)
+    Positions::new(rows, PositionUnit::Synthetic)
 }
 
 #[cfg(test)]
@@ -194,10 +157,15 @@ mod tests {
         let p = root.join(POSITIONS_FILE);
         let mut text = std::fs::read_to_string(&p).unwrap();
         text = text.replacen("0.5", "0.5x", 1);
-        std::fs::write(&p, text).unwrap();
+        std::fs::write(&p, &text).unwrap();
+        let line = text.lines().position(|l| l.contains("0.5x")).unwrap() + 1;
         let e = load(&root, "day_left").unwrap_err();
-        assert!(matches!(e, Error::Parse { .. }), "{e}");
-        assert!(e.to_string().contains(POSITIONS_FILE), "{e}");
+        assert!(
+            matches!(e, Error::Parse { line: l, .. } if l == line),
+            "{e}"
+        );
+        let e = e.to_string();
+        assert!(e.contains(POSITIONS_FILE) && e.contains("0.5x"), "{e}");
     }
 
     #[test]

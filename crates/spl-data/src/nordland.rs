@@ -540,7 +540,7 @@ pub fn season_images(
     if exact {
         return Ok((frames::match_expected(dir, &stems)?, stems));
     }
-    let found = frames::list_images(dir)?;
+    let found = spl_core::images::list_images(dir)?;
     let by_stem: std::collections::HashMap<String, PathBuf> = found
         .into_iter()
         .map(|p| (frames::file_stem(&p), p))

@@ -148,7 +148,7 @@ pub fn load(root: &Path, traversal: &str, frames: usize) -> Result<Traversal> {
     }
     let dir = root.join(traversal);
     let img_dir = dir.join(FRAMES_DIR);
-    let images = frames::list_images(&img_dir)?;
+    let images = spl_core::images::list_images(&img_dir)?;
     let stems: Vec<String> = images.iter().map(|p| frames::file_stem(p)).collect();
     let gaps = frames::numbering_gaps(&stems);
     if !gaps.is_empty() {

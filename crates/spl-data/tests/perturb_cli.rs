@@ -3,7 +3,6 @@
 
 use ndarray::Array2;
 use spl_core::perturb::mean_step;
-use spl_data::gardens_point::read_xy_csv;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -35,11 +34,7 @@ fn random_descriptors(n: usize, d: usize, seed: u64) -> Array2<f32> {
 }
 
 fn write_positions(path: &Path, p: &Array2<f64>) {
-    let mut s = String::new();
-    for r in p.rows() {
-        s.push_str(&format!("{},{}\n", r[0], r[1]));
-    }
-    std::fs::write(path, s).unwrap();
+    spl_core::positions::write(path, p.view()).unwrap();
 }
 
 /// A small query: descriptors `q.npy` and positions `q.csv` of a curved route.
@@ -88,8 +83,7 @@ struct Outputs {
 
 fn read_outputs(dir: &Path) -> Outputs {
     let d = spl_core::npy::read_f32_2d(&dir.join("descriptors.npy")).unwrap();
-    let rows = read_xy_csv(&dir.join("positions.csv")).unwrap();
-    let p = Array2::from_shape_fn((rows.len(), 2), |(i, c)| rows[i][c]);
+    let p = spl_core::positions::read(&dir.join("positions.csv")).unwrap();
     let text = std::fs::read_to_string(dir.join("query_map.csv")).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("query,reference"), "query_map header");
@@ -526,8 +520,7 @@ fn gardens_point_positions_from_the_mirror() {
         println!("skipped: {} not in the mirror", gp.display());
         return;
     }
-    let rows = read_xy_csv(&gp).unwrap();
-    let p = Array2::from_shape_fn((rows.len(), 2), |(i, c)| rows[i][c]);
+    let p = spl_core::positions::read(&gp).unwrap();
     let n = p.nrows();
     assert_eq!(n, 200);
     let dir = tempfile::tempdir().unwrap();

@@ -12,9 +12,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
-use ndarray::{Array2, ArrayView2};
 use spl_core::perturb::{self, Perturbation, Unit};
-use spl_data::gardens_point::read_xy_csv;
 use std::path::{Path, PathBuf};
 
 const LONG_ABOUT: &str = "\
@@ -209,42 +207,6 @@ fn perturbation(cli: &Cli) -> Result<Perturbation> {
     }
 }
 
-/// Positions from a headerless `x,y` CSV or an `.npy` [N × 2].
-fn read_positions(path: &Path) -> Result<Array2<f64>> {
-    let is_npy = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    let a = if is_npy {
-        let a = spl_core::npy::read_f64(path)?;
-        let shape = a.shape().to_vec();
-        a.into_dimensionality::<ndarray::Ix2>()
-            .ok()
-            .filter(|a| a.ncols() == 2)
-            .with_context(|| {
-                format!(
-                    "{}: expected positions of shape [N, 2], got {shape:?}",
-                    path.display()
-                )
-            })?
-    } else {
-        let rows = read_xy_csv(path)?;
-        Array2::from_shape_fn((rows.len(), 2), |(i, c)| rows[i][c])
-    };
-    perturb::check_positions(&path.display().to_string(), a.view())?;
-    Ok(a)
-}
-
-fn write_positions_csv(path: &Path, p: ArrayView2<f64>) -> Result<()> {
-    spl_core::write_atomic(path, |w| {
-        for row in p.rows() {
-            // `{}` prints the shortest text that parses back to the same f64.
-            writeln!(w, "{},{}", row[0], row[1])?;
-        }
-        Ok(())
-    })?;
-    Ok(())
-}
-
 fn write_query_map(path: &Path, frames: &[usize]) -> Result<()> {
     spl_core::write_atomic(path, |w| {
         writeln!(w, "query,reference")?;
@@ -279,7 +241,7 @@ fn run(cli: &Cli) -> Result<()> {
         None,
     )
     .with_context(|| format!("--descriptors {}", cli.descriptors.display()))?;
-    let all_positions = read_positions(&cli.positions)
+    let all_positions = spl_core::positions::read(&cli.positions)
         .with_context(|| format!("--positions {}", cli.positions.display()))?;
     // `spl-extract --skip-bad` may have left unreadable frames out: its sidecar
     // then names each row's original frame, and row r takes the position of
@@ -383,7 +345,7 @@ fn run(cli: &Cli) -> Result<()> {
 
     std::fs::create_dir_all(&cli.out).with_context(|| format!("--out {}", cli.out.display()))?;
     spl_core::npy::write_f32(&outputs[0], &out.descriptors)?;
-    write_positions_csv(&outputs[1], out.positions.view())?;
+    spl_core::positions::write(&outputs[1], out.positions.view())?;
     // The map names original frames, which the reference is aligned with.
     let original: Vec<usize> = match &row_frames {
         None => out.frames.clone(),
