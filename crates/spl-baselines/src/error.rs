@@ -19,7 +19,8 @@ pub enum Error {
         #[source]
         source: image::ImageError,
     },
-    /// A folder that holds no image files.
+    /// No image to load (an empty list of files; a folder without images is
+    /// [`spl_core::Error::Images`]).
     #[error("{path}: no .png/.jpg/.jpeg images found")]
     NoImages { path: PathBuf },
     /// An output file that exists, without permission to overwrite it.

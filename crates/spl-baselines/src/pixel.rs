@@ -19,7 +19,8 @@
 //! - **Resize** uses the `image` crate's Lanczos3, which is close to but not
 //!   bit-identical with MATLAB's `imresize(…, 'lanczos3')` (antialiasing
 //!   kernels differ slightly). Nordland 64×32 needs no resize.
-//! - Files of a folder are taken in natural order (`img2` before `img10`).
+//! - Files of a folder are listed by [`spl_core::images`]: natural order
+//!   (`img2` before `img10`), hidden files skipped.
 
 use crate::error::{Error, Result};
 use crate::validate;
@@ -27,7 +28,6 @@ use image::imageops::FilterType;
 use ndarray::Array2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::cmp::Ordering;
 use std::path::{Path, PathBuf};
 
 /// Parameters of the pixel front-end, with OpenSeqSLAM's defaults.
@@ -149,70 +149,6 @@ pub fn patch_normalise(img: &mut [u8], width: usize, height: usize, s: usize) {
     }
 }
 
-/// Natural order of file names: runs of digits compare by value.
-pub fn natural_cmp(a: &str, b: &str) -> Ordering {
-    let (mut x, mut y) = (a.as_bytes(), b.as_bytes());
-    loop {
-        match (x.first(), y.first()) {
-            (None, None) => return a.cmp(b),
-            (None, _) => return Ordering::Less,
-            (_, None) => return Ordering::Greater,
-            (Some(c), Some(d)) if c.is_ascii_digit() && d.is_ascii_digit() => {
-                let lx = x.iter().take_while(|c| c.is_ascii_digit()).count();
-                let ly = y.iter().take_while(|c| c.is_ascii_digit()).count();
-                let nx = trim_zeros(&x[..lx]);
-                let ny = trim_zeros(&y[..ly]);
-                let o = nx.len().cmp(&ny.len()).then_with(|| nx.cmp(ny));
-                if o != Ordering::Equal {
-                    return o;
-                }
-                x = &x[lx..];
-                y = &y[ly..];
-            }
-            (Some(c), Some(d)) => {
-                if c != d {
-                    return c.cmp(d);
-                }
-                x = &x[1..];
-                y = &y[1..];
-            }
-        }
-    }
-}
-
-fn trim_zeros(d: &[u8]) -> &[u8] {
-    let k = d.iter().take_while(|&&c| c == b'0').count();
-    &d[k.min(d.len().saturating_sub(1))..]
-}
-
-/// The `.png`/`.jpg`/`.jpeg` files of a folder, in natural order of their names.
-pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
-    let rd = std::fs::read_dir(dir).map_err(|e| spl_core::Error::io(dir, e))?;
-    let mut files = Vec::new();
-    for entry in rd {
-        let p = entry.map_err(|e| spl_core::Error::io(dir, e))?.path();
-        let ext = p
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        if matches!(ext.as_deref(), Some("png" | "jpg" | "jpeg")) && p.is_file() {
-            files.push(p);
-        }
-    }
-    if files.is_empty() {
-        return Err(Error::NoImages { path: dir.into() });
-    }
-    files.sort_by(|a, b| {
-        let n = |p: &PathBuf| {
-            p.file_name()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        };
-        natural_cmp(&n(a), &n(b))
-    });
-    Ok(files)
-}
-
 impl PixelFrontEnd {
     /// The validated parameters.
     pub fn params(&self) -> &PixelParams {
@@ -249,9 +185,11 @@ impl PixelFrontEnd {
         Ok((px, w, h))
     }
 
-    /// Every image of a folder (natural order), in parallel.
+    /// Every image of a folder, in parallel, listed by
+    /// [`spl_core::images::list_images`] (natural order; `.png`, `.jpg`,
+    /// `.jpeg`; hidden files skipped).
     pub fn load_folder(&self, dir: &Path) -> Result<PixelTraversal> {
-        let files = list_images(dir)?;
+        let files = spl_core::images::list_images(dir)?;
         self.load_files(files)
     }
 
@@ -295,20 +233,6 @@ impl PixelFrontEnd {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn natural_order_of_names() {
-        let mut v = vec!["img10.png", "img2.png", "img1.png", "img02.png", "a.png"];
-        v.sort_by(|a, b| natural_cmp(a, b));
-        assert_eq!(
-            v,
-            vec!["a.png", "img1.png", "img02.png", "img2.png", "img10.png"]
-        );
-        assert_eq!(
-            natural_cmp("images-00010.png", "images-00100.png"),
-            Ordering::Less
-        );
-    }
 
     #[test]
     fn patch_normalisation_by_hand() {
