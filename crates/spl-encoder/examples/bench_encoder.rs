@@ -11,7 +11,7 @@
 //! one JSON line per (precision, batch size).
 
 use spl_encoder::preprocess::load_batch;
-use spl_encoder::{extract, resolve_precision, weights, Precision, PrecisionChoice, Resize};
+use spl_encoder::{resolve_precision, weights, Precision, PrecisionChoice, Resize};
 use std::time::Instant;
 
 fn main() {
@@ -50,7 +50,7 @@ fn main() {
         })
     );
     eprintln!("bench_encoder: CPU {}; {}", rt.cpu.summary(), auto.reason);
-    let images = extract::list_images(std::path::Path::new(dir)).unwrap();
+    let images = spl_core::images::list_images(std::path::Path::new(dir)).unwrap();
     for precision in precisions {
         let mut l = weights::load(std::path::Path::new(w), device).unwrap();
         if precision == Precision::Bf16 {

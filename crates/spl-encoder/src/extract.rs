@@ -19,112 +19,12 @@ use crate::net::Precision;
 use crate::preprocess::{load_image, to_chw, Resize};
 use crate::weights::Loaded;
 use serde::{Deserialize, Serialize};
-use std::cmp::Ordering;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Tensor};
 
 /// A decoded image: CHW floats, width, height.
 type Planar = (Vec<f32>, u32, u32);
-
-/// Image file extensions picked up from a folder (case-insensitive).
-pub const IMAGE_EXTENSIONS: &[&str] = &["jpg", "jpeg", "png", "bmp", "tif", "tiff", "ppm", "webp"];
-
-/// Compares names so that embedded numbers sort by value (`img2` < `img10`).
-pub fn natural_cmp(a: &str, b: &str) -> Ordering {
-    let (mut a, mut b) = (a.as_bytes(), b.as_bytes());
-    loop {
-        match (a.first(), b.first()) {
-            (None, None) => return Ordering::Equal,
-            (None, _) => return Ordering::Less,
-            (_, None) => return Ordering::Greater,
-            (Some(x), Some(y)) if x.is_ascii_digit() && y.is_ascii_digit() => {
-                let na = a.iter().take_while(|c| c.is_ascii_digit()).count();
-                let nb = b.iter().take_while(|c| c.is_ascii_digit()).count();
-                let (da, db) = (&a[..na], &b[..nb]);
-                let ta: &[u8] = {
-                    let z = da.iter().take_while(|&&c| c == b'0').count();
-                    &da[z.min(na.saturating_sub(1))..]
-                };
-                let tb: &[u8] = {
-                    let z = db.iter().take_while(|&&c| c == b'0').count();
-                    &db[z.min(nb.saturating_sub(1))..]
-                };
-                let ord = ta
-                    .len()
-                    .cmp(&tb.len())
-                    .then_with(|| ta.cmp(tb))
-                    .then(na.cmp(&nb));
-                if ord != Ordering::Equal {
-                    return ord;
-                }
-                a = &a[na..];
-                b = &b[nb..];
-            }
-            (Some(x), Some(y)) => {
-                if x != y {
-                    return x.cmp(y);
-                }
-                a = &a[1..];
-                b = &b[1..];
-            }
-        }
-    }
-}
-
-/// The image files of a folder, in natural order of their names.
-pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
-    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let mut out = Vec::new();
-    for entry in rd {
-        let p = entry.map_err(|e| Error::io(dir, e))?.path();
-        let ok = p
-            .extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()));
-        if ok && p.is_file() {
-            out.push(p);
-        }
-    }
-    out.sort_by(|a, b| {
-        natural_cmp(
-            &a.file_name().unwrap().to_string_lossy(),
-            &b.file_name().unwrap().to_string_lossy(),
-        )
-    });
-    if out.is_empty() {
-        return Err(Error::Param {
-            name: "images".into(),
-            value: dir.display().to_string(),
-            reason: format!(
-                "no image files ({}) in this folder",
-                IMAGE_EXTENSIONS.join(", ")
-            ),
-        });
-    }
-    Ok(out)
-}
-
-/// Image paths from a text file, one per line, in file order; relative paths
-/// are taken relative to the list's folder; blank lines and `#` comments are skipped.
-pub fn read_list(list: &Path) -> Result<Vec<PathBuf>> {
-    let text = std::fs::read_to_string(list).map_err(|e| Error::io(list, e))?;
-    let base = list.parent().unwrap_or(Path::new("."));
-    let out: Vec<PathBuf> = text
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#'))
-        .map(|l| base.join(l))
-        .collect();
-    if out.is_empty() {
-        return Err(Error::Param {
-            name: "list".into(),
-            value: list.display().to_string(),
-            reason: "the list names no images".into(),
-        });
-    }
-    Ok(out)
-}
 
 /// Options of one extraction.
 #[derive(Debug, Clone, Serialize)]
@@ -589,47 +489,6 @@ pub fn extract(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn natural_order_sorts_numbers_by_value() {
-        let mut v = vec![
-            "img10.jpg",
-            "img2.jpg",
-            "img1.jpg",
-            "Image000.jpg",
-            "img02.jpg",
-        ];
-        v.sort_by(|a, b| natural_cmp(a, b));
-        assert_eq!(
-            v,
-            vec![
-                "Image000.jpg",
-                "img1.jpg",
-                "img2.jpg",
-                "img02.jpg",
-                "img10.jpg"
-            ]
-        );
-    }
-
-    #[test]
-    fn list_resolves_relative_to_its_folder() {
-        let dir = tempfile::tempdir().unwrap();
-        let l = dir.path().join("list.txt");
-        std::fs::write(&l, "# two images\na.jpg\n\nsub/b.png\n").unwrap();
-        let v = read_list(&l).unwrap();
-        assert_eq!(
-            v,
-            vec![dir.path().join("a.jpg"), dir.path().join("sub/b.png")]
-        );
-    }
-
-    #[test]
-    fn empty_folder_is_an_error_naming_it() {
-        let dir = tempfile::tempdir().unwrap();
-        let err = list_images(dir.path()).unwrap_err().to_string();
-        assert!(err.contains(&dir.path().display().to_string()), "{err}");
-    }
 
     /// A tiny encoder (two 3×3 convolutions, one pool, K = 3, no whitening)
     /// with fixed random weights, saved and loaded as `spl-extract` would.

@@ -25,7 +25,7 @@ struct Args {
     /// Weights manifest (NAME.json beside NAME.safetensors); see models/README.md.
     #[arg(long, env = "SPL_WEIGHTS")]
     weights: Option<PathBuf>,
-    /// Folder of images (jpg, png, bmp, tif, ppm, webp), taken in natural order of names.
+    /// Folder of images (png, jpg, jpeg; hidden files skipped), taken in natural order of names.
     #[arg(long, conflicts_with = "list", required_unless_present = "list")]
     images: Option<PathBuf>,
     /// Text file with one image path per line (relative to the list's folder), in row order.
@@ -112,8 +112,8 @@ fn run() -> Result<()> {
     };
     resize.check()?;
     let images = match (&args.images, &args.list) {
-        (Some(dir), _) => extract::list_images(dir)?,
-        (None, Some(list)) => extract::read_list(list)?,
+        (Some(dir), _) => spl_core::images::list_images(dir)?,
+        (None, Some(list)) => spl_core::images::read_list(list)?,
         _ => bail!("give --images DIR or --list FILE"),
     };
     // Say when --resize exact squashes the images (their first one stands for all).

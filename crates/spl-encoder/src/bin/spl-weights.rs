@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use spl_encoder::fit::{fit_netvlad, FitParams};
 use spl_encoder::weights::{self, Manifest, MANIFEST_FORMAT};
-use spl_encoder::{extract, EncoderConfig, InputNorm, Resize};
+use spl_encoder::{EncoderConfig, InputNorm, Resize};
 use spl_torch::DeviceChoice;
 use std::path::PathBuf;
 
@@ -170,7 +170,7 @@ fn run() -> Result<()> {
             eprintln!("spl-weights: device {}", rt.device);
             let trunk_tensors = weights::read_tensors(&trunk)?;
             weights::check_finite(&trunk, &trunk_tensors)?;
-            let files = extract::list_images(&images)?;
+            let files = spl_core::images::list_images(&images)?;
             let params = FitParams {
                 clusters,
                 samples,
