@@ -30,13 +30,6 @@ pub enum Error {
         expected: String,
         got: String,
     },
-    /// A positions file that does not parse.
-    #[error("{path}: line {line}: {reason}")]
-    Positions {
-        path: PathBuf,
-        line: usize,
-        reason: String,
-    },
     /// A checkpoint that lacks a tensor the model needs.
     #[error("{path}: missing tensor {key:?}")]
     MissingKey { path: PathBuf, key: String },

@@ -40,5 +40,5 @@ pub use config::{Arch, Config, Inputs};
 pub use error::{Error, Result};
 pub use localize::{score_traversal, ScoreKind, StreamMatch, Streamer};
 pub use network::{Frames, Model, Windows};
-pub use positions::{read_positions, PositionMode, PositionTransform};
+pub use positions::{PositionMode, PositionTransform};
 pub use train::{Engine, EpochLog, TrainParams, TrainRun, Trainer};

@@ -1,15 +1,15 @@
 //! Positions of a traversal and the transforms fitted on the reference.
 //!
 //! A traversal's positions are `[frames × 2]` (`x,y`: synthetic, odometry or
-//! projected GPS). The network sees `w·p̂_t` where `p̂_t` is the position
-//! standardised per axis with the *reference* traversal's mean and standard
-//! deviation (SPEC §2; `w` = 500, the paper's cross-validated weight). The
-//! same fitted transform is stored in the checkpoint and applied to queries.
+//! projected GPS), read with [`spl_core::positions::read_f32`]. The network
+//! sees `w·p̂_t` where `p̂_t` is the position standardised per axis with the
+//! *reference* traversal's mean and standard deviation (SPEC §2; `w` = 500,
+//! the paper's cross-validated weight). The same fitted transform is stored
+//! in the checkpoint and applied to queries.
 
 use crate::error::{Error, Result};
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// How positions are turned into network inputs (chosen before fitting).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
@@ -112,52 +112,6 @@ impl PositionTransform {
         }
         out
     }
-}
-
-/// Reads positions `[N × 2]` from a CSV of `x,y` rows (no header; CR, LF or
-/// CRLF line ends; blank lines skipped) or from a `.npy` `[N, 2]` array.
-/// Non-finite values are errors naming the row.
-pub fn read_positions(path: &Path) -> Result<Array2<f32>> {
-    let is_npy = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    let a = if is_npy {
-        let a = spl_core::npy::read_f32_2d(path)?;
-        if a.ncols() != 2 {
-            return Err(Error::Mismatch {
-                what: path.display().to_string(),
-                expected: "positions of shape [N, 2]".into(),
-                got: format!("{:?}", a.shape()),
-            });
-        }
-        a
-    } else {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut v = Vec::new();
-        for (i, line) in text.split(['\n', '\r']).enumerate() {
-            let line = line.trim();
-            if line.is_empty() {
-                continue;
-            }
-            let bad = |reason: String| Error::Positions {
-                path: path.to_path_buf(),
-                line: i + 1,
-                reason,
-            };
-            let f: Vec<&str> = line.split(',').map(str::trim).collect();
-            if f.len() != 2 {
-                return Err(bad(format!("expected 2 fields x,y, got {}", f.len())));
-            }
-            for s in f {
-                let x: f32 = s.parse().map_err(|_| bad(format!("not a number: {s:?}")))?;
-                v.push(x);
-            }
-        }
-        let n = v.len() / 2;
-        Array2::from_shape_vec((n, 2), v).expect("two values per row")
-    };
-    spl_core::check_descriptors(&path.display().to_string(), a.view(), Some(2))?;
-    Ok(a)
 }
 
 /// The positions of the descriptor rows of `descriptors` (named in errors).
@@ -277,19 +231,5 @@ mod tests {
             err.contains("at least 4 rows") && err.contains("got 2 rows"),
             "{err}"
         );
-    }
-
-    #[test]
-    fn reads_csv_with_cr_line_ends_and_names_bad_line() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("p.csv");
-        std::fs::write(&p, "0.1,0.2\r0.3,0.4\r\n0.5,0.6\n").unwrap();
-        assert_eq!(
-            read_positions(&p).unwrap(),
-            array![[0.1f32, 0.2], [0.3, 0.4], [0.5, 0.6]]
-        );
-        std::fs::write(&p, "0.1,0.2\n0.3,x\n").unwrap();
-        let err = read_positions(&p).unwrap_err().to_string();
-        assert!(err.contains("line 2") && err.contains("\"x\""), "{err}");
     }
 }

@@ -102,8 +102,8 @@ fn run(a: Args) -> Result<()> {
     };
     let pos = match (&a.positions, uses_pos) {
         (Some(p), true) => {
-            let all =
-                spl_model::read_positions(p).with_context(|| format!("reading {}", p.display()))?;
+            let all = spl_core::positions::read_f32(p)
+                .with_context(|| format!("reading {}", p.display()))?;
             Some(spl_model::positions::positions_of_rows(
                 all,
                 query_frames.as_deref(),

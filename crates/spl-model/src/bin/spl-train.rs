@@ -179,8 +179,8 @@ fn run(a: Args) -> Result<()> {
         .positions
         .as_ref()
         .map(|p| {
-            let all =
-                spl_model::read_positions(p).with_context(|| format!("reading {}", p.display()))?;
+            let all = spl_core::positions::read_f32(p)
+                .with_context(|| format!("reading {}", p.display()))?;
             spl_model::positions::positions_of_rows(
                 all,
                 row_frames.as_deref(),

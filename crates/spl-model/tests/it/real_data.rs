@@ -169,7 +169,7 @@ fn gardens_point_day_right_to_day_left_all_variants() {
     let gp = mirror().join("gardens_point");
     let r = pixel_descriptors(&gp.join("day_right"), 200);
     let q = pixel_descriptors(&gp.join("day_left"), 200);
-    let pos = spl_model::read_positions(&gp.join("positions_synthetic.csv")).unwrap();
+    let pos = spl_core::positions::read_f32(&gp.join("positions_synthetic.csv")).unwrap();
     assert_eq!(pos.nrows(), 200);
 
     // Single-frame cosine matching on the same descriptors and query set, for context.
