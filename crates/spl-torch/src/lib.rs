@@ -81,7 +81,7 @@ pub fn init(
         },
         flush_denormals: flushed,
         threads: tch::get_num_threads(),
-        tch_version: "0.24.0",
+        tch_version: TCH_VERSION,
         libtorch_version: libtorch_version(),
         libtorch_lib: option_env!("SPL_LIBTORCH_LIB"),
         cpu: cpu::detect(),
@@ -146,10 +146,43 @@ pub fn flush_denormals() -> bool {
     cuda::set_ftz_daz()
 }
 
-fn libtorch_version() -> Option<String> {
-    let lib = std::path::Path::new(option_env!("SPL_LIBTORCH_LIB")?);
-    let v = std::fs::read_to_string(lib.parent()?.join("build-version")).ok()?;
-    Some(v.trim().to_string())
+/// The tch crate's version (pinned exactly in the workspace manifest).
+pub const TCH_VERSION: &str = "0.24.0";
+
+/// Fills a run record's torch fields from what [`init`] found: the tch
+/// version, the libtorch version and the device.
+pub fn fill_record(record: &mut spl_core::record::RunRecord, rt: &Runtime) {
+    record.tch = Some(rt.tch_version.to_string());
+    record.libtorch = rt.libtorch_version.clone();
+    record.device = Some(rt.device.clone());
+}
+
+/// The version of the libtorch this process runs with. Neither libtorch's C
+/// API as tch binds it nor tch report one, so it is read from the
+/// `build-version` file of the libtorch install: the one whose
+/// `libtorch_cpu.so` is mapped into this process (`/proc/self/maps`; an
+/// `LD_LIBRARY_PATH` can make that another than the one linked at build
+/// time), else the one linked at build time.
+pub fn libtorch_version() -> Option<String> {
+    let read = |lib: &std::path::Path| {
+        let v = std::fs::read_to_string(lib.parent()?.join("build-version")).ok()?;
+        Some(v.trim().to_string()).filter(|v| !v.is_empty())
+    };
+    loaded_libtorch_lib()
+        .and_then(|lib| read(&lib))
+        .or_else(|| read(std::path::Path::new(option_env!("SPL_LIBTORCH_LIB")?)))
+}
+
+/// The folder of the `libtorch_cpu.so` mapped into this process, if any.
+fn loaded_libtorch_lib() -> Option<std::path::PathBuf> {
+    let maps = std::fs::read_to_string("/proc/self/maps").ok()?;
+    maps.lines().find_map(|l| {
+        let path = std::path::Path::new(l.split_whitespace().nth(5)?);
+        let name = path.file_name()?.to_str()?;
+        (name == "libtorch_cpu.so" || name.starts_with("libtorch_cpu.so."))
+            .then(|| path.parent().map(|p| p.to_path_buf()))
+            .flatten()
+    })
 }
 
 #[cfg(test)]
@@ -187,6 +220,22 @@ mod tests {
         assert_eq!(parse_threads("3"), Ok(3));
         assert!(parse_threads("0").unwrap_err().contains("at least 1"));
         assert!(parse_threads("x").is_err());
+    }
+
+    #[test]
+    fn fills_a_records_torch_fields() {
+        let (_, rt) = init(DeviceChoice::Cpu, None).unwrap();
+        let mut r = spl_core::record::RunRecord::start("spl-test", "0.1.0");
+        fill_record(&mut r, &rt);
+        assert_eq!(r.tch.as_deref(), Some("0.24.0"));
+        assert_eq!(r.device.as_deref(), Some("cpu"));
+        // The libtorch the tests link is a 2.11 install with its build-version file.
+        assert!(loaded_libtorch_lib().is_some());
+        assert!(
+            r.libtorch.as_deref().is_some_and(|v| v.starts_with("2.11")),
+            "{:?}",
+            r.libtorch
+        );
     }
 
     #[test]
