@@ -79,6 +79,10 @@ pub struct RunConfig {
     pub force: bool,
     /// The command line, recorded in `run.json`.
     pub command: Vec<String>,
+    /// The run record (`spl_core::record`) to write into `run.json` as
+    /// `"record"`, completed with the worker threads and the validated
+    /// parameters; `None` writes none.
+    pub record: Option<spl_core::record::RunRecord>,
     pub progress: Option<Progress>,
 }
 
@@ -326,7 +330,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     let matched = output.matches.best.iter().filter(|m| m.is_some()).count();
     let uses_pixels = matches!(&cfg.inputs, Inputs::Traversals { reference, query }
         if reference.is_dir() || query.is_dir());
-    let sidecar = json!({
+    let mut sidecar = json!({
         "method": matcher.name(),
         "params": matcher.params(),
         "pixel_front_end": if uses_pixels { serde_json::to_value(pixel.params()).ok() } else { None },
@@ -342,6 +346,13 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
         "command": cfg.command,
         "spl_baselines_version": env!("CARGO_PKG_VERSION"),
     });
+    if let Some(r) = &cfg.record {
+        let mut r = r.clone();
+        r.resolve("method", matcher.name());
+        r.resolve("params", matcher.params());
+        r.resolve("threads", rayon::current_num_threads());
+        r.insert_into(&mut sidecar);
+    }
     let text = serde_json::to_string_pretty(&sidecar).expect("json serialises");
     spl_core::write_atomic(&cfg.out.join("run.json"), |w| {
         w.write_all(text.as_bytes())?;

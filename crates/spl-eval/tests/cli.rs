@@ -84,6 +84,22 @@ fn evaluate_writes_every_output_and_refuses_to_overwrite() {
         assert!(d.path().join("out").join(f).is_file(), "{f} missing");
     }
     let rep = Report::read_json(&d.path().join("out/metrics.json")).unwrap();
+    // The run record rides along as "record"; Report reads past it.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.path().join("out/metrics.json")).unwrap())
+            .unwrap();
+    let rec = spl_core::record::RunRecord::from_output(&json).expect("a run record");
+    assert_eq!(
+        (rec.tool.as_str(), rec.version.as_str()),
+        ("spl-eval", env!("CARGO_PKG_VERSION"))
+    );
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!(rec.settings["subcommand"], "evaluate");
+    assert_eq!(rec.settings["options"]["tw"], "10");
+    assert_eq!(rec.settings["options"]["force"], false);
+    assert!(rec.settings["resolved"]["eval_settings"]["recall_ks"].is_array());
+    assert_eq!(rec.command[1], "evaluate");
+    assert_eq!(rec.device, None);
     let ev = &rep.evaluation;
     assert_eq!(
         ev.queries.indices,
@@ -490,6 +506,7 @@ fn skipped_frames_travel_from_the_sidecar_through_spl_match_to_the_evaluation() 
         out: dir.join("pw"),
         force: false,
         command: vec!["spl-match".into(), "pairwise".into()],
+        record: None,
         progress: None,
     };
     spl_match(&cfg).unwrap();

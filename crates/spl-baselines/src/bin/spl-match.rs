@@ -219,7 +219,9 @@ fn main() -> ExitCode {
 }
 
 fn real_main() -> Result<()> {
-    let cli = Cli::parse();
+    let (cli, settings) = spl_core::record::parse_args::<Cli>();
+    let record = spl_core::record::RunRecord::start("spl-match", env!("CARGO_PKG_VERSION"))
+        .with_settings(settings);
     let (spec, common) = match cli.method {
         Method::Pairwise { metric, common } => (
             MethodSpec::Pairwise(PairwiseParams::new().metric(metric)),
@@ -335,6 +337,7 @@ fn real_main() -> Result<()> {
         out: common.out,
         force: common.force,
         command: std::env::args().collect(),
+        record: Some(record),
         progress,
     };
     let summary = run(&cfg).context("spl-match failed")?;

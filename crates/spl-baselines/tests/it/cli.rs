@@ -358,3 +358,49 @@ fn run_json_records_the_frames_of_skipped_rows() {
     );
     assert!(!dir.path().join("old/run.json").exists());
 }
+
+#[test]
+fn run_json_carries_the_run_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = fixture(dir.path());
+    let out = dir.path().join("rec");
+    let o = spl_match(&[
+        "seqslam",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--out",
+        out.to_str().unwrap(),
+        "--ds",
+        "6",
+        "--threads",
+        "1",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let rec = spl_core::record::RunRecord::from_output(&run).expect("a readable record");
+    assert_eq!(rec.tool, "spl-match");
+    assert_eq!(rec.version, env!("CARGO_PKG_VERSION"));
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert!(!rec.git_commit.is_empty() && rec.rustc.starts_with("rustc"));
+    assert_eq!((rec.tch, rec.libtorch, rec.device), (None, None, None));
+    assert_eq!(
+        rec.command[1..3],
+        ["seqslam".to_string(), "--reference".into()]
+    );
+    let s = &rec.settings;
+    assert_eq!(s["subcommand"], "seqslam");
+    assert_eq!(s["options"]["ds"], "6");
+    // Defaults are there too, and what was resolved at run time.
+    assert_eq!(s["options"]["vmax"], "1.2");
+    assert_eq!(s["options"]["force"], false);
+    assert_eq!(s["resolved"]["threads"], 1);
+    assert_eq!(s["resolved"]["method"], "seqslam");
+    assert_eq!(s["resolved"]["params"], run["params"]);
+    // The fields the run record joined are unchanged.
+    assert_eq!(run["threads"], 1);
+    assert_eq!(run["command"][1], "seqslam");
+}

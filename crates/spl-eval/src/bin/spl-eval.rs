@@ -5,6 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use spl_core::record::RunRecord;
 use spl_core::{Matches, RunFrames, ScoreMatrix};
 use spl_eval::{
     io, plot, report, strip, tables, Convention, Coordinates, EvalSettings, Experiment,
@@ -146,8 +147,8 @@ struct EvaluateArgs {
     #[command(flatten)]
     experiment: ExperimentArgs,
 
-    /// Reference images for the qualitative strip: a folder (sorted by name) or a file listing
-    /// one path per line. Needs --query-images.
+    /// Reference images for the qualitative strip: a folder (its images in natural order, as
+    /// spl-extract lists them) or a file listing one path per line. Needs --query-images.
     #[arg(long, value_name = "DIR|LIST", requires = "query_images")]
     reference_images: Option<PathBuf>,
     /// Query images for the qualitative strip (as --reference-images).
@@ -336,7 +337,7 @@ fn method_files(a: &EvaluateArgs) -> Result<Vec<MethodFiles>> {
     Ok(out)
 }
 
-fn evaluate(a: &EvaluateArgs) -> Result<()> {
+fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     let mut clock = Clock::new(a.timings);
     let mut inputs = Vec::new();
     let mut methods = Vec::new();
@@ -390,8 +391,8 @@ fn evaluate(a: &EvaluateArgs) -> Result<()> {
                 Coordinates::PlanarMetres
             };
             GroundTruth::positions_of_rows(
-                io::read_positions(rp).with_context(|| format!("reading {}", rp.display()))?,
-                io::read_positions(qp).with_context(|| format!("reading {}", qp.display()))?,
+                spl_core::positions::read(rp).with_context(|| format!("reading {}", rp.display()))?,
+                spl_core::positions::read(qp).with_context(|| format!("reading {}", qp.display()))?,
                 m,
                 coords,
                 frames.clone(),
@@ -468,10 +469,12 @@ fn evaluate(a: &EvaluateArgs) -> Result<()> {
     settings.recall_ks = a.recall_k.clone();
     clock.lap("load inputs (read, sha256)");
     let evaluation = spl_eval::evaluate(&methods, &gt, &selection, &settings)?;
+    record.resolve("tolerance", gt.tolerance());
+    record.resolve("eval_settings", &settings);
     clock.lap("evaluate (every metric and sweep)");
     let e = &a.experiment;
     let image_lists = match (&a.reference_images, &a.query_images) {
-        (Some(r), Some(q)) => Some((strip::list_images(r)?, strip::list_images(q)?)),
+        (Some(r), Some(q)) => Some((spl_core::images::from_path(r)?, spl_core::images::from_path(q)?)),
         _ => None,
     };
     let report = Report {
@@ -533,7 +536,9 @@ fn evaluate(a: &EvaluateArgs) -> Result<()> {
     }
     clock.lap("figures");
     let fig_refs: Vec<&str> = figures.iter().map(String::as_str).collect();
-    files.add(out.join("metrics.json"), report.to_json());
+    // `report.to_json()` with the run record as one more field, `"record"`.
+    let metrics = serde_json::to_string_pretty(&record.attach(&report))? + "\n";
+    files.add(out.join("metrics.json"), metrics);
     files.add(out.join("metrics.csv"), report.metrics_csv());
     files.add(out.join("pr_curves.csv"), report.pr_csv());
     files.add(out.join("report.md"), report.markdown(&fig_refs));
@@ -702,9 +707,10 @@ fn sweep_cmd(a: &SweepArgs) -> Result<()> {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let (cli, settings) = spl_core::record::parse_args::<Cli>();
+    let record = RunRecord::start("spl-eval", env!("CARGO_PKG_VERSION")).with_settings(settings);
     let r = match &cli.cmd {
-        Cmd::Evaluate(a) => evaluate(a),
+        Cmd::Evaluate(a) => evaluate(a, record),
         Cmd::Tables(a) => tables_cmd(a),
         Cmd::PlotTw(a) => points_cmd(a, false),
         Cmd::PlotLatency(a) => points_cmd(a, true),
