@@ -149,6 +149,18 @@ fn fixture_outputs_are_paired_and_recorded() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let r = read_outputs(&out);
+    let rec = spl_core::record::RunRecord::from_output(&r.json).expect("a run record");
+    assert_eq!(
+        (rec.tool.as_str(), rec.version.as_str()),
+        ("spl-perturb", env!("CARGO_PKG_VERSION"))
+    );
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!((rec.tch, rec.device), (None, None));
+    assert_eq!(rec.settings["options"]["speed"], "1.6");
+    assert_eq!(rec.settings["options"]["offset"], "-1,2");
+    assert_eq!(rec.settings["options"]["force"], false);
+    assert_eq!(rec.settings["resolved"]["scale"], r.json["scale"]);
+    assert_eq!(r.json["tool"], "spl-perturb");
     let frames = check_paired(&r, &f.d, 80);
     assert!(
         frames.len() > 40 && frames.len() < 60,
@@ -291,18 +303,20 @@ fn seeded_runs_are_identical_and_seeds_differ() {
         let o = args(dir, seed);
         assert!(o.status.success(), "{}", text(&o));
     }
-    for name in [
-        "descriptors.npy",
-        "positions.csv",
-        "query_map.csv",
-        "perturbation.json",
-    ] {
+    for name in ["descriptors.npy", "positions.csv", "query_map.csv"] {
         assert_eq!(
             std::fs::read(a.join(name)).unwrap(),
             std::fs::read(b.join(name)).unwrap(),
             "{name} differs between two runs with one seed"
         );
     }
+    // perturbation.json too, but for its run record (the time, the command line).
+    let without_record = |dir: &Path| {
+        let mut j = read_outputs(dir).json;
+        assert!(j.as_object_mut().unwrap().remove("record").is_some());
+        j
+    };
+    assert_eq!(without_record(&a), without_record(&b));
     assert_ne!(
         std::fs::read(a.join("positions.csv")).unwrap(),
         std::fs::read(c.join("positions.csv")).unwrap()

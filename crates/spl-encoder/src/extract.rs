@@ -42,6 +42,10 @@ pub struct ExtractOptions {
     pub skip_bad: bool,
     /// Replace existing outputs and discard a partial run that does not match.
     pub force: bool,
+    /// The run record (`spl_core::record`) written into the sidecar as
+    /// `"record"`; `None` writes none. Not part of a partial run's fingerprint.
+    #[serde(skip)]
+    pub record: Option<spl_core::record::RunRecord>,
 }
 
 impl Default for ExtractOptions {
@@ -56,6 +60,7 @@ impl Default for ExtractOptions {
             bayer: None,
             skip_bad: false,
             force: false,
+            record: None,
         }
     }
 }
@@ -106,6 +111,9 @@ pub struct Sidecar {
     pub runtime: serde_json::Value,
     pub timings: Timings,
     pub spl_version: &'static str,
+    /// What made the descriptors ([`ExtractOptions::record`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub record: Option<spl_core::record::RunRecord>,
 }
 
 #[derive(Debug, Serialize, Deserialize, PartialEq)]
@@ -478,6 +486,7 @@ pub fn extract(
             recomputed_batches: recomputed,
         },
         spl_version: env!("CARGO_PKG_VERSION"),
+        record: opts.record.clone(),
     };
     spl_core::npy::write_f32(out, &all)?;
     let text = serde_json::to_string_pretty(&sidecar).unwrap();
@@ -519,6 +528,7 @@ mod tests {
             flatten: "cluster-major".into(),
             weights_file: "tiny.safetensors".into(),
             provenance: serde_json::json!({}),
+            record: None,
         };
         let mp = dir.join("tiny.json");
         save(&mp, &manifest, &tensors).unwrap();

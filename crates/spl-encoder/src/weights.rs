@@ -39,6 +39,10 @@ pub struct Manifest {
     /// Where the tensors came from: source files and their sha256, fitting
     /// settings, converter version.
     pub provenance: serde_json::Value,
+    /// The run record (`spl_core::record`) of the `spl-weights fit` that
+    /// made the weights; `None` for manifests written by the converters.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub record: Option<spl_core::record::RunRecord>,
 }
 
 impl Manifest {
@@ -280,6 +284,7 @@ mod tests {
             flatten: "cluster-major".into(),
             weights_file: "tiny.safetensors".into(),
             provenance: serde_json::json!({}),
+            record: None,
         }
     }
 

@@ -444,6 +444,7 @@ fn tiny_weights(dir: &Path, name: &str, nan_at: Option<&str>) -> std::path::Path
         flatten: "cluster-major".into(),
         weights_file: format!("{name}.safetensors"),
         provenance: serde_json::json!({}),
+        record: None,
     };
     let mp = dir.join(format!("{name}.json"));
     weights::save(&mp, &manifest, &tensors).unwrap();
@@ -755,4 +756,89 @@ fn a_squashing_resize_is_warned_about() {
             "--resize {mode}: {e}"
         );
     }
+}
+
+#[test]
+fn the_sidecar_and_the_weights_manifest_carry_the_run_record() {
+    use spl_core::record::RunRecord;
+    let dir = tempfile::tempdir().unwrap();
+    let w = tiny_weights(dir.path(), "tiny", None);
+    let imgs = small_images(dir.path());
+    let out = dir.path().join("d.npy");
+    ok(extract(&[
+        "--threads",
+        "1",
+        "--size",
+        "16",
+        "--weights",
+        w.to_str().unwrap(),
+        "--images",
+        imgs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let s = sidecar(&out);
+    let rec = RunRecord::from_output(&s).expect("a run record in the sidecar");
+    assert_eq!(
+        (rec.tool.as_str(), rec.version.as_str()),
+        ("spl-extract", env!("CARGO_PKG_VERSION"))
+    );
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!(rec.tch.as_deref(), Some("0.24.0"));
+    assert!(rec.libtorch.is_some());
+    assert_eq!(rec.device.as_deref(), Some("cpu"));
+    assert_eq!(rec.settings["options"]["size"], "16");
+    assert_eq!(rec.settings["options"]["batch-size"], "8");
+    assert_eq!(rec.settings["resolved"]["precision"], s["precision"]);
+    assert_eq!(rec.settings["resolved"]["threads"], 1);
+    assert_eq!(rec.settings["resolved"]["images"], 2);
+    // The rows' frames still read.
+    assert_eq!(spl_core::read_row_frames(&out, 2).unwrap(), None);
+
+    // spl-weights fit on the VGG16 trunk that `make weights` builds.
+    let trunk = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models/built/hed-bsds500-vgg16-trunk.safetensors");
+    if !trunk.is_file() {
+        eprintln!("skipping the spl-weights part: {} missing", trunk.display());
+        return;
+    }
+    let fitted = dir.path().join("fitted");
+    let o = weights_cmd(&[
+        "fit",
+        "--trunk",
+        trunk.to_str().unwrap(),
+        "--images",
+        imgs.to_str().unwrap(),
+        "--out",
+        fitted.to_str().unwrap(),
+        "--id",
+        "rec-test",
+        "--description",
+        "two images",
+        "--clusters",
+        "2",
+        "--samples",
+        "16",
+        "--iterations",
+        "3",
+        "--size",
+        "64",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest = dir.path().join("fitted.json");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    let rec = RunRecord::from_output(&m).expect("a run record in the manifest");
+    assert_eq!(rec.tool, "spl-weights");
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!(rec.settings["subcommand"], "fit");
+    assert_eq!(rec.settings["options"]["clusters"], "2");
+    assert_eq!(rec.settings["resolved"]["images"], 2);
+    // The manifest still loads, and reads its record.
+    let read = spl_encoder::weights::Manifest::read(&manifest).unwrap();
+    assert_eq!(read.record, Some(rec));
 }

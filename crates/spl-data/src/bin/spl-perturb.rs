@@ -133,8 +133,10 @@ const OUT_QUERY_MAP: &str = "query_map.csv";
 const OUT_JSON: &str = "perturbation.json";
 
 fn main() {
-    let cli = Cli::parse();
-    if let Err(e) = run(&cli) {
+    let (cli, settings) = spl_core::record::parse_args::<Cli>();
+    let record = spl_core::record::RunRecord::start("spl-perturb", env!("CARGO_PKG_VERSION"))
+        .with_settings(settings);
+    if let Err(e) = run(&cli, record) {
         eprintln!("spl-perturb: error: {}", describe(&e));
         std::process::exit(1);
     }
@@ -218,7 +220,7 @@ fn write_query_map(path: &Path, frames: &[usize]) -> Result<()> {
     Ok(())
 }
 
-fn run(cli: &Cli) -> Result<()> {
+fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
     let pert = perturbation(cli)?;
 
     let outputs =
@@ -312,7 +314,7 @@ fn run(cli: &Cli) -> Result<()> {
         "frames": n,
         "mean_step": mean_step,
     });
-    let record = serde_json::json!({
+    let mut record = serde_json::json!({
         "tool": "spl-perturb",
         "version": env!("CARGO_PKG_VERSION"),
         "perturbation": pert,
@@ -352,6 +354,9 @@ fn run(cli: &Cli) -> Result<()> {
         Some(f) => out.frames.iter().map(|&r| f[r]).collect(),
     };
     write_query_map(&outputs[2], &original)?;
+    run_record.resolve("perturbation", &pert);
+    run_record.resolve("scale", out.scale);
+    run_record.insert_into(&mut record);
     let json = serde_json::to_string_pretty(&record)?;
     spl_core::write_atomic(&outputs[3], |w| writeln!(w, "{json}"))?;
 

@@ -88,8 +88,12 @@ fn main() {
 }
 
 fn run() -> Result<()> {
-    let args = Args::parse();
+    let (args, settings) = spl_core::record::parse_args::<Args>();
+    let mut record = spl_core::record::RunRecord::start("spl-extract", env!("CARGO_PKG_VERSION"))
+        .with_settings(settings);
     let (device, rt) = spl_torch::init(args.device, args.threads).map_err(anyhow::Error::msg)?;
+    spl_torch::fill_record(&mut record, &rt);
+    record.resolve("threads", rt.threads);
     eprintln!(
         "spl-extract: device {} (libtorch {}, {} threads), CPU {}",
         rt.device,
@@ -152,6 +156,10 @@ fn run() -> Result<()> {
             loaded.manifest.id, loaded.manifest.description
         );
     }
+    record.resolve("precision", precision.used);
+    record.resolve("precision_reason", &precision.reason);
+    record.resolve("resize", resize);
+    record.resolve("images", images.len());
     let opts = ExtractOptions {
         batch_size: args.batch_size,
         resize,
@@ -160,6 +168,7 @@ fn run() -> Result<()> {
         bayer: args.bayer,
         skip_bad: args.skip_bad,
         force: args.force,
+        record: Some(record),
     };
     let bar = if args.quiet {
         ProgressBar::hidden()

@@ -103,7 +103,10 @@ fn main() {
 }
 
 fn run() -> Result<()> {
-    match Args::parse().cmd {
+    let (args, settings) = spl_core::record::parse_args::<Args>();
+    let mut record = spl_core::record::RunRecord::start("spl-weights", env!("CARGO_PKG_VERSION"))
+        .with_settings(settings);
+    match args.cmd {
         Cmd::Check { weights: w } => {
             let (device, _) =
                 spl_torch::init(DeviceChoice::Cpu, None).map_err(anyhow::Error::msg)?;
@@ -168,6 +171,8 @@ fn run() -> Result<()> {
             };
             let (device, rt) = spl_torch::init(device, threads).map_err(anyhow::Error::msg)?;
             eprintln!("spl-weights: device {}", rt.device);
+            spl_torch::fill_record(&mut record, &rt);
+            record.resolve("threads", rt.threads);
             let trunk_tensors = weights::read_tensors(&trunk)?;
             weights::check_finite(&trunk, &trunk_tensors)?;
             let files = spl_core::images::list_images(&images)?;
@@ -201,6 +206,8 @@ fn run() -> Result<()> {
                 .iter()
                 .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
                 .collect();
+            record.resolve("images", names.len());
+            record.resolve("params", &params);
             let manifest = Manifest {
                 format: MANIFEST_FORMAT.into(),
                 id,
@@ -226,6 +233,7 @@ fn run() -> Result<()> {
                     "device": rt.device,
                     "libtorch": rt.libtorch_version,
                 }),
+                record: Some(record),
             };
             weights::check_finite(&weights_path, &tensors)
                 .context("the fit produced non-finite weights; nothing was written")?;
