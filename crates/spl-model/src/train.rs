@@ -656,7 +656,8 @@ pub struct TrainRun {
     pub force: bool,
     /// Continue from `out/checkpoint/`.
     pub resume: bool,
-    /// Extra facts for `run.json` (command line, input files and hashes).
+    /// `run.json`'s `"record"`: the run record (`spl_core::record`) with
+    /// `"inputs"` (input files and hashes, part of the resume fingerprint).
     pub record: serde_json::Value,
     /// Original frame of each reference row (`spl-extract --skip-bad`);
     /// `None` when row `r` is frame `r`. Stored in the checkpoint and part of

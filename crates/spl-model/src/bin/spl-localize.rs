@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use spl_core::record::RunRecord;
 use spl_core::{Match, Matches, ScoreMatrix};
 use spl_model::localize::{self, StreamStats};
 use spl_model::{ScoreKind, Streamer, Trained};
@@ -60,14 +61,19 @@ struct Args {
 }
 
 fn main() {
-    if let Err(e) = run(Args::parse()) {
+    let (args, settings) = spl_core::record::parse_args::<Args>();
+    let record =
+        RunRecord::start("spl-localize", env!("CARGO_PKG_VERSION")).with_settings(settings);
+    if let Err(e) = run(args, record) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(a: Args) -> Result<()> {
+fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
     let (device, rt) = spl_torch::init(a.device, a.threads).map_err(anyhow::Error::msg)?;
+    spl_torch::fill_record(&mut run_record, &rt);
+    run_record.resolve("threads", rt.threads);
     for f in ["scores.npy", "matches.csv", "run.json"] {
         let p = a.out.join(f);
         if p.exists() && !a.force {
@@ -80,6 +86,8 @@ fn run(a: Args) -> Result<()> {
     let trained = Trained::load(&a.model, device)
         .with_context(|| format!("loading {}", a.model.display()))?;
     let tw = trained.meta.tw;
+    run_record.resolve("tw", tw);
+    run_record.resolve("inputs", trained.meta.config.inputs);
     let uses_pos = trained.meta.config.inputs.positions();
     if uses_pos && a.positions.is_none() && !(a.stream && a.query.as_os_str() == "-") {
         bail!("this model uses positions: pass --positions for the query");
@@ -221,6 +229,7 @@ fn run(a: Args) -> Result<()> {
     }
     let seconds = t0.elapsed().as_secs_f64();
     record["seconds_total"] = serde_json::json!(seconds);
+    run_record.insert_into(&mut record);
     spl_model::checkpoint::write_json_atomic(&a.out.join("run.json"), &record)?;
     eprintln!(
         "spl-localize: {} query frames {} (TW {tw}) in {seconds:.2} s; wrote {} in {}",

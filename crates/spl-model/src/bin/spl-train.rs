@@ -162,14 +162,19 @@ fn parse_unit(s: &str) -> std::result::Result<spl_model::augment::Unit, String> 
 }
 
 fn main() {
-    if let Err(e) = run(Args::parse()) {
+    let (args, settings) = spl_core::record::parse_args::<Args>();
+    let record = spl_core::record::RunRecord::start("spl-train", env!("CARGO_PKG_VERSION"))
+        .with_settings(settings);
+    if let Err(e) = run(args, record) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(a: Args) -> Result<()> {
+fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
     let (device, rt) = spl_torch::init(a.device, a.threads).map_err(anyhow::Error::msg)?;
+    spl_torch::fill_record(&mut run_record, &rt);
+    run_record.resolve("threads", rt.threads);
     let desc = spl_core::npy::read_f32_2d(&a.reference)
         .with_context(|| format!("reading {}", a.reference.display()))?;
     // Rows are not frames when spl-extract --skip-bad left images out: the
@@ -258,6 +263,13 @@ fn run(a: Args) -> Result<()> {
         inputs["positions"] = serde_json::json!(p);
         inputs["positions_sha256"] = serde_json::json!(spl_core::sha256_file(p)?);
     }
+    // run.json's "record" was `{"command", "inputs"}`; it is now the run
+    // record (`spl_core::record`), with "inputs" kept beside its fields.
+    run_record.resolve("network_inputs", inputs_name.as_str());
+    run_record.resolve("position_mode", mode);
+    run_record.resolve("params", &params);
+    let mut record = run_record.to_value();
+    record["inputs"] = inputs;
     let job = TrainRun {
         config,
         params,
@@ -268,10 +280,7 @@ fn run(a: Args) -> Result<()> {
         out: a.out.clone(),
         force: a.force,
         resume: a.resume,
-        record: serde_json::json!({
-            "command": std::env::args().collect::<Vec<_>>(),
-            "inputs": inputs,
-        }),
+        record,
         reference_row_frames: row_frames,
     };
     let bar = if a.quiet {

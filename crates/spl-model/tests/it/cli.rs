@@ -740,3 +740,47 @@ fn short_positions(dir: &Path, n: usize) -> PathBuf {
     std::fs::write(&p, text).unwrap();
     p
 }
+
+#[test]
+fn train_and_localize_write_the_run_record() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (d, p) = write_inputs(dir);
+    ok(train(dir, &d, &p, "rec", &["--epochs", "2"]));
+    let run = json(&dir.join("rec/run.json"));
+    let rec = spl_core::record::RunRecord::from_output(&run).expect("a run record");
+    assert_eq!(
+        (rec.tool.as_str(), rec.version.as_str()),
+        ("spl-train", env!("CARGO_PKG_VERSION"))
+    );
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!(rec.tch.as_deref(), Some("0.24.0"));
+    assert!(
+        rec.libtorch
+            .as_deref()
+            .is_some_and(|v| v.starts_with("2.11")),
+        "{:?}",
+        rec.libtorch
+    );
+    assert_eq!(rec.device.as_deref(), Some("cpu"));
+    assert_eq!(rec.settings["options"]["epochs"], "2");
+    assert_eq!(rec.settings["options"]["tw"], "3");
+    assert_eq!(rec.settings["resolved"]["threads"], 1);
+    assert_eq!(rec.settings["resolved"]["params"]["epochs"], 2);
+    // The fields "record" had before the run record joined it are kept.
+    assert_eq!(run["record"]["inputs"]["reference"], d.to_str().unwrap());
+    assert_eq!(run["record"]["command"][0], rec.command[0]);
+
+    let loc = dir.join("rec-loc");
+    ok(localize(&dir.join("rec"), &d, &p, &loc, &[]));
+    let run = json(&loc.join("run.json"));
+    let rec = spl_core::record::RunRecord::from_output(&run).expect("a run record");
+    assert_eq!(rec.tool, "spl-localize");
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!(rec.tch.as_deref(), Some("0.24.0"));
+    assert_eq!(rec.settings["options"]["chunk"], "1024");
+    assert_eq!(rec.settings["options"]["stream"], false);
+    assert_eq!(rec.settings["resolved"]["tw"], 3);
+    assert_eq!(rec.settings["resolved"]["threads"], 1);
+    assert_eq!(run["tool"], "spl-localize");
+}
