@@ -1,8 +1,8 @@
-//! Reading the small text inputs of the evaluator: positions, query→reference
-//! tables, query lists, and the point lists of the TW and latency figures.
+//! Reading the small text inputs of the evaluator: query→reference tables,
+//! query lists, and the point lists of the TW and latency figures. Positions
+//! are read with [`spl_core::positions::read`].
 
 use crate::error::{Error, Result};
-use ndarray::Array2;
 use std::path::Path;
 
 fn parse_err(path: &Path, line: usize, reason: impl Into<String>) -> Error {
@@ -33,52 +33,6 @@ fn is_header(fields: &[String]) -> bool {
     fields
         .iter()
         .any(|f| !f.is_empty() && f.parse::<f64>().is_err())
-}
-
-/// Reads positions `[frames × 2]` from `.npy` (any float/int dtype) or CSV
-/// (two numeric columns, optional header; further columns are an error).
-pub fn read_positions(path: &Path) -> Result<Array2<f64>> {
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
-    {
-        let a = spl_core::npy::read_f64(path)?;
-        let got = format!("{:?}", a.shape());
-        let a: Array2<f64> = a.into_dimensionality().map_err(|_| Error::Shape {
-            what: path.display().to_string(),
-            expected: "[frames × 2]".into(),
-            got: got.clone(),
-        })?;
-        if a.ncols() != 2 {
-            return Err(Error::Shape {
-                what: path.display().to_string(),
-                expected: "[frames × 2]".into(),
-                got,
-            });
-        }
-        return Ok(a);
-    }
-    let mut rows = csv_rows(path)?;
-    if rows.first().is_some_and(|r| is_header(&r.1)) {
-        rows.remove(0);
-    }
-    let mut v = Vec::with_capacity(rows.len() * 2);
-    for (line, f) in &rows {
-        if f.len() != 2 {
-            return Err(parse_err(
-                path,
-                *line,
-                format!("expected 2 fields (x,y), got {}", f.len()),
-            ));
-        }
-        for x in f {
-            v.push(
-                x.parse::<f64>()
-                    .map_err(|_| parse_err(path, *line, format!("bad number {x:?}")))?,
-            );
-        }
-    }
-    Array2::from_shape_vec((rows.len(), 2), v).map_err(|e| parse_err(path, 0, e.to_string()))
 }
 
 /// Reads a `query,reference` table (header optional; an empty reference or a
@@ -250,30 +204,6 @@ mod tests {
         let p = d.path().join(name);
         std::fs::write(&p, text).unwrap();
         (d, p)
-    }
-
-    #[test]
-    fn positions_csv_with_header_and_crlf() {
-        let (_d, p) = tmp("p.csv", "x,y\r\n1,2\r\n3.5,-4\r\n");
-        let a = read_positions(&p).unwrap();
-        assert_eq!(a, ndarray::array![[1.0, 2.0], [3.5, -4.0]]);
-    }
-
-    #[test]
-    fn positions_csv_with_three_columns_is_an_error() {
-        let (_d, p) = tmp("p.csv", "1,2,3\n");
-        let err = read_positions(&p).unwrap_err().to_string();
-        assert!(err.contains("line 1") && err.contains("2 fields"), "{err}");
-    }
-
-    #[test]
-    fn positions_npy() {
-        let d = tempfile::tempdir().unwrap();
-        let p = d.path().join("p.npy");
-        spl_core::npy::write_f64(&p, &ndarray::array![[1.0, 2.0]]).unwrap();
-        assert_eq!(read_positions(&p).unwrap(), ndarray::array![[1.0, 2.0]]);
-        spl_core::npy::write_f64(&p, &ndarray::array![[1.0, 2.0, 3.0]]).unwrap();
-        assert!(read_positions(&p).is_err());
     }
 
     #[test]

@@ -41,39 +41,6 @@ pub fn evenly_spaced(v: &[usize], n: usize) -> Vec<usize> {
         .collect()
 }
 
-/// Image files of a folder, sorted by name (`.jpg`, `.jpeg`, `.png`), or the
-/// paths listed one per line in a text file.
-pub fn list_images(path: &Path) -> Result<Vec<PathBuf>> {
-    if path.is_dir() {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(path)
-            .map_err(|e| spl_core::Error::io(path, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                    matches!(e.to_ascii_lowercase().as_str(), "jpg" | "jpeg" | "png")
-                })
-            })
-            .collect();
-        v.sort();
-        if v.is_empty() {
-            return Err(Error::Empty(format!(
-                "{}: no .jpg/.png images",
-                path.display()
-            )));
-        }
-        Ok(v)
-    } else {
-        let text = std::fs::read_to_string(path).map_err(|e| spl_core::Error::io(path, e))?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        Ok(text
-            .lines()
-            .map(str::trim)
-            .filter(|l| !l.is_empty() && !l.starts_with('#'))
-            .map(|l| base.join(l))
-            .collect())
-    }
-}
-
 struct Thumb {
     rgb: Vec<u8>,
 }

@@ -147,8 +147,8 @@ struct EvaluateArgs {
     #[command(flatten)]
     experiment: ExperimentArgs,
 
-    /// Reference images for the qualitative strip: a folder (sorted by name) or a file listing
-    /// one path per line. Needs --query-images.
+    /// Reference images for the qualitative strip: a folder (its images in natural order, as
+    /// spl-extract lists them) or a file listing one path per line. Needs --query-images.
     #[arg(long, value_name = "DIR|LIST", requires = "query_images")]
     reference_images: Option<PathBuf>,
     /// Query images for the qualitative strip (as --reference-images).
@@ -391,8 +391,10 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
                 Coordinates::PlanarMetres
             };
             GroundTruth::positions_of_rows(
-                io::read_positions(rp).with_context(|| format!("reading {}", rp.display()))?,
-                io::read_positions(qp).with_context(|| format!("reading {}", qp.display()))?,
+                spl_core::positions::read(rp)
+                    .with_context(|| format!("reading {}", rp.display()))?,
+                spl_core::positions::read(qp)
+                    .with_context(|| format!("reading {}", qp.display()))?,
                 m,
                 coords,
                 frames.clone(),
@@ -474,7 +476,10 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     clock.lap("evaluate (every metric and sweep)");
     let e = &a.experiment;
     let image_lists = match (&a.reference_images, &a.query_images) {
-        (Some(r), Some(q)) => Some((strip::list_images(r)?, strip::list_images(q)?)),
+        (Some(r), Some(q)) => Some((
+            spl_core::images::from_path(r)?,
+            spl_core::images::from_path(q)?,
+        )),
         _ => None,
     };
     let report = Report {
