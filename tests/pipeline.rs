@@ -669,7 +669,19 @@ fn check_reproduction(
                 assert!(d.iter().all(|v| v.is_finite()), "{stage}/{f}: not finite");
             }
         }
-        if stage.starts_with("localize-") || stage.starts_with("match-") {
+        if stage.ends_with("-opr") {
+            // OPR reports its best path through the graph, not each
+            // column's best node: only the structure is checked.
+            let (scores, rows) = (
+                npy(&dir.join("scores.npy")),
+                matches_csv(&dir.join("matches.csv")),
+            );
+            assert_eq!(rows.len(), scores.ncols(), "{stage}");
+            assert!(rows
+                .iter()
+                .enumerate()
+                .all(|(i, (q, m))| *q == i && m.is_none_or(|(r, _)| r < scores.nrows())));
+        } else if stage.starts_with("localize-") || stage.starts_with("match-") {
             let matched = assert_matches_agree_with_scores(dir);
             assert!(matched > 0, "{stage} matched no query");
         }
@@ -775,10 +787,10 @@ fn reproduce_on_fixtures_writes_the_report_and_reuses_its_stages() {
 }
 
 /// Gardens Point from extraction (spl-extract on 600 images at 224×224)
-/// through the perturbation sweeps: ~10 minutes on 2 cores, so not run by
+/// through the perturbation sweeps: ~6 minutes on 2 cores, so not run by
 /// default (`cargo test --release -p spl-pipeline-tests -- --ignored`).
 #[test]
-#[ignore = "Gardens Point extracts 600 images at 224×224: ~10 minutes on 2 cores"]
+#[ignore = "Gardens Point extracts 600 images at 224×224: ~6 minutes on 2 cores"]
 fn reproduce_gardens_point_from_extraction() {
     let t0 = Instant::now();
     let tmp = work_dir("reproduce-gp");
