@@ -5,22 +5,34 @@
 //! `spl-train`, `spl-localize`, `spl-match`, `spl-eval`, found next to `spl`)
 //! as subprocesses, so this crate does not link libtorch. Every stage is
 //! cached under `<out>/cache/<stage>-<key>/` by the hash of its inputs
-//! ([`stage`]); the plan of stages ([`plan`]) is built before anything runs,
-//! which gives `--dry-run` (the datasets beyond the mirror are planned by
-//! `family` when present); [`run`] executes it phase by phase on a pool of
-//! jobs; [`report`] writes the paper-shaped tables.
+//! ([`stage`]). The plan ([`plan`]: stages of the experiment graph
+//! ([`graph`]), each carrying its tool's typed options ([`tools`])) is built
+//! by [`experiments`], one file per dataset, before anything runs, which
+//! gives `--dry-run`; [`run`] executes it phase by phase on a pool of jobs;
+//! [`report`] writes the paper-shaped tables.
+//!
+//! Layering (no file imports one above it): `settings`, `stage`, `tools` →
+//! `graph` → `plan`, `inputs` → `planner`, `sweep` → `experiments` →
+//! `run`, `timing` → `report`.
 //!
 //! It depends on `spl-core`, `spl-data` (loaders), `spl-baselines` (the pixel
 //! front-end) and `spl-eval` (the paper's numbers, metrics files); it must
 //! not depend on libtorch.
 
-mod family;
+pub mod experiments;
+pub mod graph;
+mod inputs;
 pub mod pixels;
 pub mod plan;
+mod planner;
 pub mod report;
 pub mod run;
+pub mod settings;
 pub mod stage;
 pub mod sweep;
+mod sweep_report;
+mod timing;
+pub mod tools;
 
 /// UTC date-time `YYYY-MM-DDTHH:MM:SSZ` of a Unix time (civil-from-days).
 pub fn utc(unix: u64) -> String {

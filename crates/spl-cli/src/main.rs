@@ -2,8 +2,8 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
-use spl_cli::plan::{self, Settings};
-use spl_cli::stage::Workspace;
+use spl_cli::settings::Settings;
+use spl_cli::stage::StageCache;
 use std::path::PathBuf;
 
 /// Sequential Place Learning (Chancán & Milford) in Rust.
@@ -167,7 +167,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         .unwrap_or_else(|| date.replace([':', '-'], ""));
     let bin_dir = match &a.bin_dir {
         Some(d) => d.clone(),
-        None => Workspace::default_bin_dir()?,
+        None => StageCache::default_bin_dir()?,
     };
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -196,8 +196,9 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     if s.tw < 2 {
         anyhow::bail!("--tw {} must be at least 2", s.tw);
     }
-    let ws = Workspace::new(bin_dir, a.out.join("cache"));
-    let plan = plan::build(&ws, &s, a.dry_run).context("planning the experiments")?;
+    let cache = StageCache::new(bin_dir, a.out.join("cache"));
+    let plan =
+        spl_cli::experiments::build(&cache, &s, a.dry_run).context("planning the experiments")?;
     if a.dry_run {
         use std::fmt::Write as _;
         let mut o = String::new();
@@ -206,13 +207,13 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
             "plan: {} stages, {} experiments (tools from {})",
             plan.stages.len(),
             plan.experiments.len(),
-            ws.bin_dir.display()
+            cache.bin_dir.display()
         )?;
         for p in &plan.stages {
             writeln!(
                 o,
                 "  phase {} {:<45} {} {}",
-                p.phase,
+                p.phase.number(),
                 p.stage.name,
                 p.stage.key,
                 if p.stage.is_done() {
@@ -229,7 +230,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
                 e.id,
                 e.title,
                 e.methods.len(),
-                plan.ground_truth(e)
+                e.ground_truth.describe()
             )?;
         }
         for k in &plan.skipped {
@@ -242,25 +243,25 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
             _ => Ok(()),
         };
     }
-    ws.say(&format!(
+    cache.say(&format!(
         "{} stages, {} experiments; cache {}; {} jobs × {} threads",
         plan.stages.len(),
         plan.experiments.len(),
-        ws.cache.display(),
+        cache.root.display(),
         s.jobs,
         s.threads_per_job
     ));
-    let result = spl_cli::run::run_plan(&ws, &s, &plan);
+    let result = spl_cli::run::run_plan(&cache, &s, &plan);
     let run_dir = a.out.join(&run);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let info = spl_cli::report::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         run: run.clone(),
         date,
-        wall_s: ws.start.elapsed().as_secs_f64(),
+        wall_s: cache.start.elapsed().as_secs_f64(),
     };
-    let path = spl_cli::report::write(&ws, &s, &plan, &run_dir, &info)?;
+    let path = spl_cli::report::write(&cache, &s, &plan, &run_dir, &info)?;
     result?;
-    ws.say(&format!("report: {}", path.display()));
+    cache.say(&format!("report: {}", path.display()));
     Ok(())
 }

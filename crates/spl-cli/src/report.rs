@@ -1,8 +1,9 @@
 //! `REPORT.md`: the paper-shaped tables with the paper's numbers beside
 //! ours, the ablations, Table VI, the figures and every skipped experiment.
 
-use crate::plan::{Experiment, Plan, Settings};
-use crate::stage::Workspace;
+use crate::plan::{Experiment, PaperDataset, PaperTable, Plan};
+use crate::settings::Settings;
+use crate::stage::StageCache;
 use anyhow::{Context, Result};
 use serde_json::Value;
 use spl_eval::paper::{self, Metric};
@@ -96,7 +97,7 @@ fn lookup_at(
     }
     paper::lookup(
         table,
-        &e.dataset,
+        e.dataset.key(),
         &e.reference,
         &e.query,
         label,
@@ -157,7 +158,7 @@ fn copy_figure(src: &Path, run_dir: &Path, name: &str) -> Option<String> {
 
 /// Writes `run_dir/REPORT.md` (and the figures beside it).
 pub fn write(
-    ws: &Workspace,
+    ws: &StageCache,
     s: &Settings,
     plan: &Plan,
     run_dir: &Path,
@@ -185,8 +186,8 @@ pub fn write(
     } else {
         let mut netvlad: Vec<&str> = Vec::new();
         for e in &plan.experiments {
-            let name = dataset_name(&e.dataset);
-            if e.front_end.starts_with("VGG16-NetVLAD") && !netvlad.contains(&name) {
+            let name = e.dataset.name();
+            if e.front_end.cnn && !netvlad.contains(&name) {
                 netvlad.push(name);
             }
         }
@@ -224,12 +225,7 @@ pub fn write(
     // ---------------------------------------------------------------- Table III
     let t3: Vec<&(Experiment, Option<Report>)> = rs
         .iter()
-        .filter(|(e, _)| {
-            e.id == "gp-dl-nr"
-                || e.id == "gp-dr-dl"
-                || e.dataset == "nordland"
-                || e.dataset == "oxford_robotcar"
-        })
+        .filter(|(e, _)| e.tables.contains(&PaperTable::III))
         .collect();
     if !t3.is_empty() {
         let _ = writeln!(
@@ -278,7 +274,7 @@ pub fn write(
             o,
             "\n{}. Our SeqSLAM rows both show the paper's SeqSLAM number; the paper's is SeqSLAM-SAD-pixels' setting. Nordland summer→winter: ours on pixel descriptors (the mirror is 64×32), the paper's on NetVLAD.{}\n",
             paper::table_note("III"),
-            if t3.iter().any(|(e, _)| e.dataset == "oxford_robotcar") {
+            if t3.iter().any(|(e, _)| e.dataset == PaperDataset::OxfordRobotCar) {
                 " Oxford RobotCar: our 1,000 reference frames are 2 m apart and each query is synchronised to them by position (the paper does not say which frames it used), and our images are the raw Bayer GBRG frames demosaiced bilinearly, not undistorted; see the Data section."
             } else {
                 ""
@@ -289,7 +285,7 @@ pub fn write(
     // ---------------------------------------------------------------- Table IV
     let gp: Vec<&(Experiment, Option<Report>)> = rs
         .iter()
-        .filter(|(e, _)| e.dataset == "gardens_point")
+        .filter(|(e, _)| e.tables.contains(&PaperTable::IV))
         .collect();
     if !gp.is_empty() {
         let _ = writeln!(
@@ -336,7 +332,7 @@ pub fn write(
     let all_rs = rs;
     let rs: Vec<(Experiment, Option<Report>)> = all_rs
         .iter()
-        .filter(|(e, _)| e.metres.is_none())
+        .filter(|(e, _)| e.ground_truth.metres().is_none())
         .cloned()
         .collect();
 
@@ -410,14 +406,14 @@ pub fn write(
     }
 
     // ---------------------------------------------------------------- sweeps
-    crate::sweep::write_section(ws, &plan.sweeps, run_dir, &mut o)?;
+    crate::sweep_report::write_section(ws, &plan.sweeps, run_dir, &mut o)?;
 
     // ---------------------------------------------------------------- Table VI
     let timing: Vec<Value> = plan
         .timing
         .iter()
-        .filter_map(|st| {
-            std::fs::read(st.path("timing.json"))
+        .filter_map(|t| {
+            std::fs::read(t.stage.path("timing.json"))
                 .ok()
                 .and_then(|b| serde_json::from_slice(&b).ok())
         })
@@ -474,7 +470,11 @@ pub fn write(
     let mut latency_pts = Vec::new();
     for (e, r) in &all_rs {
         let _ = writeln!(o, "### {}\n", e.title);
-        let _ = writeln!(o, "Front-end: {}. Training: {}.\n", e.front_end, e.training);
+        let _ = writeln!(
+            o,
+            "Front-end: {}. Training: {}.\n",
+            e.front_end.line, e.training
+        );
         if let Some(r) = r {
             let _ = writeln!(
                 o,
@@ -506,21 +506,26 @@ pub fn write(
             let _ = writeln!(o, "- **{}**: {}", m.label, m.description);
         }
         let _ = writeln!(o);
-        if e.id == "nordland-summer-winter" {
-            for t in &timing {
-                for row in t["rows"].as_array().into_iter().flatten() {
-                    if row["frames"].as_u64() != Some(3576) || row["device"] != "cpu" {
-                        continue;
-                    }
-                    let label = match row["method"].as_str() {
-                        Some("SPL") => "SPL",
-                        Some("SeqSLAM") => "SeqSLAM-SAD-pixels",
-                        Some("DD") => "DD",
-                        _ => continue,
-                    };
-                    if let (Some(m), Some(sec)) = (method(r, label), row["seconds"].as_f64()) {
-                        latency_pts.push(format!("{label},{sec},{}", m.auc));
-                    }
+        for (t, labels) in plan
+            .timing
+            .iter()
+            .filter_map(|t| Some((t, &t.experiment.as_ref().filter(|x| x.0 == e.id)?.1)))
+        {
+            let Some(v) = std::fs::read(t.stage.path("timing.json"))
+                .ok()
+                .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
+            else {
+                continue;
+            };
+            for row in v["rows"].as_array().into_iter().flatten() {
+                if row["device"] != "cpu" {
+                    continue;
+                }
+                let Some((_, label)) = labels.iter().find(|(m, _)| row["method"] == *m) else {
+                    continue;
+                };
+                if let (Some(m), Some(sec)) = (method(r, label), row["seconds"].as_f64()) {
+                    latency_pts.push(format!("{label},{sec},{}", m.auc));
                 }
             }
         }
@@ -653,14 +658,20 @@ pub fn write(
     let _ = writeln!(o, "- **Nordland**: the mirror holds 64×32 grey frames, so the learned models and DD use pixel descriptors, not NetVLAD, and training was cut to fit the time budget: the experiment's training line gives the epochs (the paper trains ~200 epochs for ~200 frames and up to 3,000 for 35K frames, so our Nordland models are far from converged). And the query's positions are wrong: the per-second GPS logs of the two seasons do not line up with the synchronised frames (the Data section gives the measured disagreement), so SPL, BL and above all SPL-positions-only are fed positions that point tens of frames away from the query's place; with the reference's own positions as the query's (the Gardens Point protocol) the same positions-only model does better. The paper's code uses the same row-aligned logs.");
     if all_rs
         .iter()
-        .any(|(e, _)| e.id.starts_with("nordland-full"))
+        .any(|(e, _)| e.dataset == PaperDataset::Nordland && e.front_end.cnn)
     {
         let _ = writeln!(o, "- **Nordland full frames**: our summer→fall models were trained for {} epochs (`--large-epochs`); the paper trains up to 3,000 epochs on its larger Nordland sets. The learned models get the fall GPS log as the query's positions, which disagrees with summer's at the same frame as on winter (the Data section gives the measured disagreement).", s.large_epochs);
     }
-    if all_rs.iter().any(|(e, _)| e.dataset == "oxford_robotcar") {
+    if all_rs
+        .iter()
+        .any(|(e, _)| e.dataset == PaperDataset::OxfordRobotCar)
+    {
         let _ = writeln!(o, "- **Oxford RobotCar**: the paper does not say which 1,000 frames it used; ours are 2 m apart along the overcast run from its first frame, each query synchronised to them by position, and the images are the raw Bayer GBRG frames demosaiced bilinearly by spl-extract (`--bayer gbrg`) but not undistorted (the paper does not say how it prepared them).");
     }
-    if all_rs.iter().any(|(e, _)| e.metres.is_some()) {
+    if all_rs
+        .iter()
+        .any(|(e, _)| e.ground_truth.metres().is_some())
+    {
         let _ = writeln!(o, "- **St Lucia**: the learned models get the query traversal's own GPS as positions (the only positions a St Lucia query has) and are judged within 20 m of the query's GPS, so SPL and BL can localise largely from positions; compare *SPL-positions-only* in the St Lucia section.");
     }
     let _ = writeln!(o, "- **Evaluation conventions**: the paper does not state the tolerance of Tables IV and V; ours is ±{} frames. Our PR curves use every distinct score as a threshold and recall over queries with a true match (SPEC §5); other conventions give other numbers.\n", s.tolerance);
@@ -678,7 +689,7 @@ pub fn write(
             r.name, r.status, r.seconds, r.original_seconds
         );
     }
-    let _ = writeln!(o, "\nStage folders: `{}/<stage>-<key>/` (key = hash of the tool binary, arguments, input contents and upstream keys); each holds the tool's outputs, its `run.json`/`metrics.json` and `log.txt`.", ws.cache.display());
+    let _ = writeln!(o, "\nStage folders: `{}/<stage>-<key>/` (key = hash of the tool binary, arguments, input contents and upstream keys); each holds the tool's outputs, its `run.json`/`metrics.json` and `log.txt`.", ws.root.display());
 
     let path = run_dir.join("REPORT.md");
     spl_core::write_atomic(&path, |w| w.write_all(o.as_bytes()))
@@ -686,27 +697,18 @@ pub fn write(
     Ok(path)
 }
 
-/// The dataset's name in the report.
-fn dataset_name(key: &str) -> &str {
-    match key {
-        "gardens_point" => "Gardens Point",
-        "nordland" => "Nordland",
-        "oxford_robotcar" => "Oxford RobotCar",
-        "st_lucia" => "St Lucia",
-        other => other,
-    }
-}
-
 /// The experiments judged by position (St Lucia): AUC % and recall % at 100 %
 /// precision at their metre tolerance, one column per query traversal, the
 /// paper's AUC beside ours.
 fn st_lucia_section(s: &Settings, rs: &[(Experiment, Option<Report>)], o: &mut String) {
-    let sl: Vec<&(Experiment, Option<Report>)> =
-        rs.iter().filter(|(e, _)| e.metres.is_some()).collect();
+    let sl: Vec<&(Experiment, Option<Report>)> = rs
+        .iter()
+        .filter(|(e, _)| e.ground_truth.metres().is_some())
+        .collect();
     let Some((first, _)) = sl.first() else {
         return;
     };
-    let m = first.metres.unwrap_or(f64::NAN);
+    let m = first.ground_truth.metres().unwrap_or(f64::NAN);
     let tol = Tolerance::Metres(m);
     let _ = writeln!(
         o,
@@ -771,7 +773,7 @@ fn st_lucia_section(s: &Settings, rs: &[(Experiment, Option<Report>)], o: &mut S
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stage::Workspace;
+    use crate::stage::StageCache;
     use ndarray::Array2;
     use spl_eval::MethodInput;
 
@@ -815,20 +817,31 @@ mod tests {
 
     #[test]
     fn st_lucia_section_shows_ours_at_twenty_metres_beside_the_papers() {
-        let ws = Workspace::new("/nonexistent".into(), "/nonexistent/cache".into());
-        let experiment = |q: &str, metres| Experiment {
+        let ws = StageCache::new("/nonexistent".into(), "/nonexistent/cache".into());
+        let experiment = |q: &str, metres: Option<f64>| Experiment {
             id: format!("st-lucia-{q}"),
-            dataset: "st_lucia".into(),
+            dataset: PaperDataset::StLucia,
             reference: "190809_0845".into(),
             query: q.into(),
             title: format!("St Lucia 190809_0845→{q}"),
             methods: Vec::new(),
             eval: ws.stage("eval", serde_json::json!({ "q": q })),
-            front_end: "VGG16-NetVLAD".into(),
+            front_end: crate::plan::FrontEnd {
+                line: "VGG16-NetVLAD".into(),
+                cnn: true,
+            },
             training: String::new(),
-            metres,
+            ground_truth: match metres {
+                Some(metres) => crate::tools::GroundTruth::Metres {
+                    metres,
+                    reference_positions: "r.csv".into(),
+                    query_positions: "q.csv".into(),
+                },
+                None => crate::tools::GroundTruth::Frames(2),
+            },
+            tables: Vec::new(),
         };
-        let s = crate::plan::Settings {
+        let s = crate::settings::Settings {
             weights: "w.json".into(),
             tw: 10,
             gp_epochs: 1,

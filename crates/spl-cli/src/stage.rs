@@ -26,11 +26,11 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 /// Sibling binaries of `spl` and the stage cache.
-pub struct Workspace {
+pub struct StageCache {
     /// Folder holding `spl-extract`, `spl-train`, … (next to `spl` by default).
     pub bin_dir: PathBuf,
-    /// `results/cache`.
-    pub cache: PathBuf,
+    /// The cache folder (`results/cache`).
+    pub root: PathBuf,
     /// Memoised file hashes (path → sha256).
     hashes: Mutex<HashMap<PathBuf, String>>,
     /// Start of the run, for progress lines.
@@ -86,12 +86,12 @@ impl Stage {
     }
 }
 
-impl Workspace {
-    /// Binaries in `bin_dir`, cache in `cache`.
-    pub fn new(bin_dir: PathBuf, cache: PathBuf) -> Self {
-        Workspace {
+impl StageCache {
+    /// Binaries in `bin_dir`, stage folders under `root`.
+    pub fn new(bin_dir: PathBuf, root: PathBuf) -> Self {
+        StageCache {
             bin_dir,
-            cache,
+            root,
             hashes: Mutex::new(HashMap::new()),
             start: Instant::now(),
             log: Mutex::new(Vec::new()),
@@ -161,7 +161,7 @@ impl Workspace {
         let key = sha256_hex(format!("{name}\n{canon}").as_bytes())[..16].to_string();
         Stage {
             name: name.to_string(),
-            dir: self.cache.join(format!("{name}-{key}")),
+            dir: self.root.join(format!("{name}-{key}")),
             key,
             fingerprint,
         }
@@ -292,7 +292,7 @@ mod tests {
 
     #[test]
     fn stage_key_changes_with_fingerprint_and_not_otherwise() {
-        let ws = Workspace::new(PathBuf::from("/nonexistent"), PathBuf::from("/tmp/c"));
+        let ws = StageCache::new(PathBuf::from("/nonexistent"), PathBuf::from("/tmp/c"));
         let a = ws.stage("train", json!({"epochs": 200}));
         let b = ws.stage("train", json!({"epochs": 200}));
         let c = ws.stage("train", json!({"epochs": 100}));
@@ -304,7 +304,7 @@ mod tests {
     #[test]
     fn finished_stage_is_not_run_again() {
         let tmp = tempfile::tempdir().unwrap();
-        let ws = Workspace::new(PathBuf::from("/nonexistent"), tmp.path().to_path_buf());
+        let ws = StageCache::new(PathBuf::from("/nonexistent"), tmp.path().to_path_buf());
         let st = ws.stage("x", json!({"a": 1}));
         let mut runs = 0;
         ws.run_stage(&st, |_| {
@@ -324,7 +324,7 @@ mod tests {
     #[test]
     fn failed_stage_is_not_marked_done() {
         let tmp = tempfile::tempdir().unwrap();
-        let ws = Workspace::new(PathBuf::from("/nonexistent"), tmp.path().to_path_buf());
+        let ws = StageCache::new(PathBuf::from("/nonexistent"), tmp.path().to_path_buf());
         let st = ws.stage("x", json!({}));
         assert!(ws.run_stage(&st, |_| bail!("boom")).is_err());
         assert!(!st.is_done());
@@ -332,7 +332,7 @@ mod tests {
 
     #[test]
     fn missing_tool_error_says_how_to_build_it() {
-        let ws = Workspace::new(PathBuf::from("/nonexistent"), PathBuf::from("/tmp/c"));
+        let ws = StageCache::new(PathBuf::from("/nonexistent"), PathBuf::from("/tmp/c"));
         let e = ws.tool("spl-train").unwrap_err().to_string();
         assert!(e.contains("cargo build --release -p spl-model"), "{e}");
     }

@@ -11,9 +11,10 @@
 //! descriptors too, so the classical methods run again on each resampled
 //! query. Ground truth follows the resampling through `query_map.csv`.
 
-use crate::plan::{Action, MethodRef, Planned};
-use crate::report::auc_at;
-use crate::stage::{Stage, Workspace};
+use crate::graph::{Action, Output, Phase, Planned};
+use crate::plan::{MethodKind, MethodRef};
+use crate::stage::{Stage, StageCache};
+use crate::tools::{EvalArgs, MatchArgs, ToolHashes};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -129,6 +130,8 @@ pub struct Learned {
     pub train: Stage,
     /// What it is.
     pub description: String,
+    /// Learned how.
+    pub kind: MethodKind,
 }
 
 /// A classical method re-run on resampled queries.
@@ -136,12 +139,10 @@ pub struct Learned {
 pub struct Classical {
     /// Label.
     pub label: String,
-    /// `spl-match` method.
-    pub method: String,
-    /// Its arguments.
-    pub args: Vec<String>,
-    /// Reference descriptors and the key of the stage that made them.
-    pub reference: (PathBuf, String),
+    /// `spl-match` method and options.
+    pub args: MatchArgs,
+    /// Reference descriptors.
+    pub reference: Output,
     /// What it is.
     pub description: String,
 }
@@ -152,8 +153,8 @@ pub struct Base {
     pub id: String,
     /// Title.
     pub title: String,
-    /// Query descriptors and the key of the stage that made them.
-    pub query: (PathBuf, String),
+    /// Query descriptors.
+    pub query: Output,
     /// Query positions and their sha256.
     pub positions: (PathBuf, String),
     /// Learned models.
@@ -162,8 +163,8 @@ pub struct Base {
     pub classical_fixed: Vec<MethodRef>,
     /// Classical methods to re-run on resampled queries.
     pub classical_speed: Vec<Classical>,
-    /// `spl-eval evaluate` arguments of the experiment (ground truth, labels).
-    pub eval_args: Vec<String>,
+    /// `spl-eval evaluate` options of the experiment (ground truth, names).
+    pub eval_args: EvalArgs,
     /// Sweeps.
     pub kinds: Vec<Kind>,
 }
@@ -181,42 +182,19 @@ pub struct Sweep {
     pub points: Vec<(f64, Stage)>,
     /// Labels of the classical methods (reference lines).
     pub classical: Vec<String>,
-}
-
-/// Tool hashes the sweep stages depend on.
-pub struct Tools {
-    /// `spl-perturb`.
-    pub perturb: String,
-    /// `spl-localize`.
-    pub localize: String,
-    /// `spl-match`.
-    pub matcher: String,
-    /// `spl-eval`.
-    pub eval: String,
-}
-
-/// `spl-eval evaluate` arguments without the image folders of the strip
-/// figure (for evaluations whose query is not the image folder's sequence,
-/// or that need no figure).
-pub fn without_image_args(args: &[String]) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        if a == "--reference-images" || a == "--query-images" {
-            it.next();
-        } else {
-            out.push(a.clone());
-        }
-    }
-    out
+    /// The learned models: label and kind.
+    pub learned: Vec<(String, MethodKind)>,
 }
 
 /// Plans every stage of the sweeps of `base`; returns the stages and the sweeps.
-pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sweep>) {
+pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned>, Vec<Sweep>) {
     let mut stages = Vec::new();
     let mut sweeps = Vec::new();
     // The strip figure reads query images by index, which resampling breaks.
-    let eval_args = without_image_args(&base.eval_args);
+    let eval_args = EvalArgs {
+        images: None,
+        ..base.eval_args.clone()
+    };
     let mut planned = std::collections::HashSet::new();
     let mut push = |stages: &mut Vec<Planned>, p: Planned| {
         if planned.insert(p.stage.key.clone()) {
@@ -232,26 +210,26 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                 format!("{}-{}-{}", base.id, kind.key, level)
             };
             let args = kind.args(level);
-            let pst = ws.stage(
+            let pst = cache.stage(
                 &format!("perturb-{tag}"),
-                json!({"tool": tools.perturb, "query": base.query.1, "positions": base.positions.1, "args": args}),
+                json!({"tool": tools.perturb, "query": base.query.key, "positions": base.positions.1, "args": args}),
             );
             push(
                 &mut stages,
                 Planned {
                     stage: pst.clone(),
                     action: Action::Perturb {
-                        descriptors: base.query.0.clone(),
+                        descriptors: base.query.file.clone(),
                         positions: base.positions.0.clone(),
                         args,
                     },
-                    phase: 2,
+                    phase: Phase::TrainingAndClassical,
                     cost: 1.0,
                 },
             );
             let mut methods = Vec::new();
             for m in &base.learned {
-                let st = ws.stage(
+                let st = cache.stage(
                     &format!("localize-{tag}-{}", m.label.to_lowercase()),
                     json!({"tool": tools.localize, "model": m.train.key, "query": pst.key}),
                 );
@@ -264,7 +242,7 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                             query: pst.path("descriptors.npy"),
                             positions: pst.path("positions.csv"),
                         },
-                        phase: 3,
+                        phase: Phase::Localisation,
                         cost: 4.0,
                     },
                 );
@@ -272,26 +250,26 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                     label: m.label.clone(),
                     dir: st.dir.clone(),
                     description: m.description.clone(),
+                    kind: m.kind,
                 });
             }
             if kind.resamples {
                 for c in &base.classical_speed {
-                    let st = ws.stage(
+                    let st = cache.stage(
                         &format!("match-{tag}-{}", c.label.to_lowercase()),
-                        json!({"tool": tools.matcher, "method": c.method, "args": c.args,
-                               "inputs": [c.reference.1, pst.key]}),
+                        json!({"tool": tools.matcher, "method": c.args.method(), "args": c.args.to_args(),
+                               "inputs": [c.reference.key, pst.key]}),
                     );
                     push(
                         &mut stages,
                         Planned {
                             stage: st.clone(),
                             action: Action::Match {
-                                method: c.method.clone(),
                                 args: c.args.clone(),
-                                reference: c.reference.0.clone(),
+                                reference: c.reference.file.clone(),
                                 query: pst.path("descriptors.npy"),
                             },
-                            phase: 3,
+                            phase: Phase::Localisation,
                             cost: 2.0,
                         },
                     );
@@ -299,14 +277,12 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                         label: c.label.clone(),
                         dir: st.dir.clone(),
                         description: c.description.clone(),
+                        kind: MethodKind::Classical(c.args.method()),
                     });
                 }
             } else {
                 methods.extend(base.classical_fixed.iter().cloned());
             }
-            let mut args = eval_args.clone();
-            args.push("--query-map".into());
-            args.push(pst.path("query_map.csv").display().to_string());
             let what = match kind.is_identity(level) {
                 true => "query not perturbed".to_string(),
                 false => format!(
@@ -314,7 +290,11 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                     kind.args(level).join(" ")
                 ),
             };
-            args.extend(["--note".into(), what]);
+            let args = EvalArgs {
+                query_map: Some(pst.path("query_map.csv")),
+                note: Some(what),
+                ..eval_args.clone()
+            };
             let keys: Vec<String> = methods
                 .iter()
                 .map(|m| {
@@ -325,10 +305,10 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                         .to_string()
                 })
                 .collect();
-            let eval = ws.stage(
+            let eval = cache.stage(
                 &format!("eval-{tag}"),
                 json!({"tool": tools.eval, "methods": keys, "perturb": pst.key,
-                       "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": eval_args}),
+                       "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": eval_args.to_args()}),
             );
             push(
                 &mut stages,
@@ -341,7 +321,7 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                             .collect(),
                         args,
                     },
-                    phase: 4,
+                    phase: Phase::Evaluation,
                     cost: 1.0,
                 },
             );
@@ -363,212 +343,64 @@ pub fn plan(ws: &Workspace, tools: &Tools, base: &Base) -> (Vec<Planned>, Vec<Sw
                     .map(|m| m.label.clone())
                     .collect()
             },
+            learned: base
+                .learned
+                .iter()
+                .map(|m| (m.label.clone(), m.kind))
+                .collect(),
         });
     }
     (stages, sweeps)
-}
-
-fn pct(v: Option<f64>) -> String {
-    v.map(crate::report::pct).unwrap_or_else(|| "–".into())
-}
-
-/// The tolerances the sweeps report (issue 7: 2 and 10 frames).
-pub const TOLERANCES: [usize; 2] = [2, 10];
-
-/// Appends the sweeps' section to the report: a table per sweep, the level
-/// at which SPL stops beating the best classical method, and the figures
-/// (`figures/sweeps/…`, drawn by `spl-eval plot-sweep`).
-pub fn write_section(
-    ws: &Workspace,
-    sweeps: &[Sweep],
-    run_dir: &std::path::Path,
-    o: &mut String,
-) -> anyhow::Result<()> {
-    use std::fmt::Write as _;
-    if sweeps.is_empty() {
-        return Ok(());
-    }
-    let _ = writeln!(o, "## Positional input: noise, drift and speed changes\n");
-    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
-    let fig_dir = run_dir.join("figures").join("sweeps");
-    std::fs::create_dir_all(&fig_dir)?;
-    for sw in sweeps {
-        let reports: Vec<(f64, Option<spl_eval::Report>)> = sw
-            .points
-            .iter()
-            .map(|(l, st)| {
-                (
-                    *l,
-                    spl_eval::Report::read_json(&st.path("metrics.json")).ok(),
-                )
-            })
-            .collect();
-        let mut labels: Vec<String> = Vec::new();
-        for (_, r) in &reports {
-            for m in r.iter().flat_map(|r| r.evaluation.methods.iter()) {
-                if !labels.contains(&m.label) {
-                    labels.push(m.label.clone());
-                }
-            }
-        }
-        let _ = writeln!(o, "### {} — {}\n", sw.title, sw.kind.x_label);
-        let _ = writeln!(o, "Levels: {}.\n", sw.kind.describe());
-        if labels.is_empty() {
-            let _ = writeln!(
-                o,
-                "**Evaluations missing** (no metrics.json under the sweep's stages).\n"
-            );
-            continue;
-        }
-        let _ = write!(o, "| Method |");
-        for (l, _) in &reports {
-            let _ = write!(o, " {} = {l} |", sw.kind.key);
-        }
-        let _ = writeln!(o, "\n|---|{}", "---|".repeat(reports.len()));
-        for label in &labels {
-            let _ = write!(o, "| {label} |");
-            for (_, r) in &reports {
-                let cell = match r {
-                    Some(r) => TOLERANCES
-                        .iter()
-                        .map(|&t| pct(auc_at(r, label, t)))
-                        .collect::<Vec<_>>()
-                        .join(" / "),
-                    None => "missing".into(),
-                };
-                let _ = write!(o, " {cell} |");
-            }
-            let _ = writeln!(o);
-        }
-        let _ = writeln!(o);
-        // Where SPL (and each robust variant) stops beating the best classical method.
-        for learned in labels
-            .iter()
-            .filter(|l| l.starts_with("SPL") && !l.contains("only"))
-        {
-            for &t in &TOLERANCES {
-                let mut verdict = None;
-                for (level, r) in &reports {
-                    let Some(r) = r else { continue };
-                    let best = sw
-                        .classical
-                        .iter()
-                        .filter_map(|c| auc_at(r, c, t).map(|v| (v, c)))
-                        .max_by(|a, b| a.0.total_cmp(&b.0));
-                    if let (Some(v), Some((b, c))) = (auc_at(r, learned, t), best) {
-                        if v <= b {
-                            verdict = Some(format!(
-                                "from {} = {level} ({} {} ≤ {} {})",
-                                sw.kind.key,
-                                learned,
-                                pct(Some(v)),
-                                c,
-                                pct(Some(b))
-                            ));
-                            break;
-                        }
-                    }
-                }
-                let _ = writeln!(
-                    o,
-                    "- **{learned}**, ±{t} frames: {}.",
-                    verdict
-                        .map(|v| format!("no longer beats the best classical method {v}"))
-                        .unwrap_or_else(
-                            || "beats the best classical method at every level swept".into()
-                        )
-                );
-            }
-        }
-        let _ = writeln!(o);
-        for &t in &TOLERANCES {
-            let stem = format!("{}-{}-tol{t}", sw.id, sw.kind.key);
-            let mut csv = format!("method,{},auc\n", sw.kind.key);
-            for label in &labels {
-                for (level, r) in &reports {
-                    if let Some(v) = r.as_ref().and_then(|r| auc_at(r, label, t)) {
-                        csv.push_str(&format!("{label},{level},{v}\n"));
-                    }
-                }
-            }
-            let path = fig_dir.join(format!("{stem}.csv"));
-            spl_core::write_atomic(&path, |w| w.write_all(csv.as_bytes()))?;
-            let Ok(tool) = ws.tool("spl-eval") else {
-                continue;
-            };
-            let out = std::process::Command::new(tool)
-                .arg("plot-sweep")
-                .arg(&path)
-                .args(["--x-column", sw.kind.key, "--x-label", &sw.kind.x_label])
-                .args(["--title", &format!("{}: AUC at ±{t} frames", sw.title)])
-                .args(["--stem", &stem, "--force", "--out"])
-                .arg(&fig_dir)
-                .args(["--caption", &format!("levels: {}", sw.kind.describe())])
-                .output();
-            match out {
-                Ok(r) if r.status.success() => {
-                    let _ = writeln!(
-                        o,
-                        "![{} — AUC at ±{t} frames against {}](figures/sweeps/{stem}.png)\n",
-                        sw.title, sw.kind.key
-                    );
-                }
-                Ok(r) => {
-                    let _ = writeln!(
-                        o,
-                        "Figure {stem} not drawn: {}\n",
-                        String::from_utf8_lossy(&r.stderr).trim()
-                    );
-                }
-                Err(e) => {
-                    let _ = writeln!(o, "Figure {stem} not drawn: {e}\n");
-                }
-            }
-            let _ = writeln!(
-                o,
-                "Points: [figures/sweeps/{stem}.csv](figures/sweeps/{stem}.csv)\n"
-            );
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn base(ws: &Workspace) -> Base {
-        let train = ws.stage("train-x", json!({"a": 1}));
+    fn base(cache: &StageCache) -> Base {
+        let train = cache.stage("train-x", json!({"a": 1}));
+        let output = |file: &str, key: &str| Output {
+            file: file.into(),
+            key: key.into(),
+        };
         Base {
             id: "x".into(),
             title: "X".into(),
-            query: ("q.npy".into(), "qkey".into()),
+            query: output("q.npy", "qkey"),
             positions: ("q.csv".into(), "qsha".into()),
             learned: vec![Learned {
                 label: "SPL".into(),
                 train,
                 description: "spl".into(),
+                kind: MethodKind::Learned {
+                    arch: crate::tools::Arch::Spl,
+                    inputs: crate::tools::LearnedInputs::Both,
+                    augmented: false,
+                },
             }],
             classical_fixed: vec![MethodRef {
                 label: "DD".into(),
                 dir: "/cache/match-x-dd".into(),
                 description: "dd".into(),
+                kind: MethodKind::Classical("delta"),
             }],
             classical_speed: vec![Classical {
                 label: "DD".into(),
-                method: "delta".into(),
-                args: vec!["--l".into(), "16".into()],
-                reference: ("r.npy".into(), "rkey".into()),
+                args: MatchArgs::Delta { l: 16 },
+                reference: output("r.npy", "rkey"),
                 description: "dd".into(),
             }],
-            eval_args: vec![
-                "--tolerance".into(),
-                "2".into(),
-                "--reference-images".into(),
-                "/r".into(),
-                "--query-images".into(),
-                "/q".into(),
-            ],
+            eval_args: EvalArgs {
+                ground_truth: crate::tools::GroundTruth::Frames(2),
+                dataset: "d".into(),
+                reference: "r".into(),
+                query: "q".into(),
+                tw: 10,
+                weights: "w".into(),
+                images: Some(("/r".into(), "/q".into())),
+                query_map: None,
+                note: None,
+            },
             kinds: kinds(
                 "steps",
                 vec![0.0, 1.0],
@@ -581,14 +413,15 @@ mod tests {
     #[test]
     fn plans_a_perturbed_query_per_level_and_reruns_classical_methods_only_when_resampled() {
         let tmp = tempfile::tempdir().unwrap();
-        let ws = Workspace::new(tmp.path().into(), tmp.path().join("cache"));
-        let tools = Tools {
+        let cache = StageCache::new(tmp.path().into(), tmp.path().join("cache"));
+        let tools = ToolHashes {
             perturb: "p".into(),
             localize: "l".into(),
             matcher: "m".into(),
             eval: "e".into(),
+            ..ToolHashes::default()
         };
-        let (stages, sweeps) = plan(&ws, &tools, &base(&ws));
+        let (stages, sweeps) = plan(&cache, &tools, &base(&cache));
         let levels: usize = kinds(
             "steps",
             vec![0.0, 1.0],
@@ -615,6 +448,7 @@ mod tests {
         assert_eq!(sweeps.len(), 3);
         for p in &stages {
             if let Action::Evaluate { methods, args } = &p.action {
+                let args = args.to_args();
                 assert!(args.contains(&"--query-map".to_string()), "{args:?}");
                 assert!(!args.iter().any(|a| a.ends_with("-images")), "{args:?}");
                 let dd = &methods.iter().find(|m| m.0 == "DD").unwrap().1;

@@ -1,0 +1,453 @@
+//! The experiments of one dataset as data: descriptors per traversal (the
+//! CNN, or pixels), the learned models trained per reference, each query
+//! localised, the classical methods on the same descriptors, one evaluation
+//! per pair, and a per-pair hook for what a dataset adds (figures, sweeps,
+//! timing). Every dataset file of this folder describes a [`Family`] and
+//! hands it to [`plan`].
+
+use crate::graph::{Action, Output, Phase};
+use crate::inputs::TraversalInputs;
+use crate::plan::{Experiment, FrontEnd, MethodKind, MethodRef, PaperDataset, PaperTable};
+use crate::planner::Planner;
+use crate::settings::Settings;
+use crate::stage::Stage;
+use crate::tools::{Arch, Distance, EvalArgs, GroundTruth, LearnedInputs, MatchArgs, TrainArgs};
+use anyhow::{Context, Result};
+use serde_json::json;
+use std::collections::BTreeMap;
+
+/// A learned model trained on every reference of a family.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Model {
+    pub label: &'static str,
+    pub arch: Arch,
+    pub inputs: LearnedInputs,
+}
+
+impl Model {
+    /// Its kind in the plan.
+    pub fn kind(&self) -> MethodKind {
+        MethodKind::Learned {
+            arch: self.arch,
+            inputs: self.inputs,
+            augmented: false,
+        }
+    }
+}
+
+pub(crate) const SPL: Model = Model {
+    label: "SPL",
+    arch: Arch::Spl,
+    inputs: LearnedInputs::Both,
+};
+pub(crate) const BL: Model = Model {
+    label: "BL-DeepSeqSLAM",
+    arch: Arch::DeepSeqSlam,
+    inputs: LearnedInputs::Both,
+};
+pub(crate) const SPL_DESCRIPTORS: Model = Model {
+    label: "SPL-descriptors-only",
+    arch: Arch::Spl,
+    inputs: LearnedInputs::Descriptors,
+};
+pub(crate) const SPL_POSITIONS: Model = Model {
+    label: "SPL-positions-only",
+    arch: Arch::Spl,
+    inputs: LearnedInputs::Positions,
+};
+/// SPL, the DeepSeqSLAM baseline and the two ablations.
+pub(crate) const MODELS: [Model; 4] = [SPL, BL, SPL_DESCRIPTORS, SPL_POSITIONS];
+
+/// A model trained besides the family's on one reference (not localised by
+/// the family; a hook uses it).
+pub(crate) struct ExtraModel {
+    pub reference: String,
+    pub label: String,
+    pub args: TrainArgs,
+    pub cost: f64,
+}
+
+/// What a classical method reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum MatchOn {
+    /// The family's descriptors.
+    Descriptors,
+    /// The traversals' image folders (the method's own pixel front-end).
+    Images,
+}
+
+/// A classical method of a family.
+#[derive(Clone, Debug)]
+pub(crate) struct Classical {
+    pub label: &'static str,
+    pub args: MatchArgs,
+    pub on: MatchOn,
+    pub description: String,
+    /// In the query-perturbation sweeps (when the family has them).
+    pub in_sweeps: bool,
+    /// Its options on a resampled query, which has descriptors but no image
+    /// folder (for a method on images that is in the sweeps).
+    pub on_resampled: Option<MatchArgs>,
+}
+
+/// The classical methods on the CNN descriptors (Table IV's, and SeqSLAM on
+/// its own pixel front-end); those marked `in_sweeps` are Gardens Point's
+/// sweep references.
+pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
+    let c = |label, args, on, description: String, in_sweeps| Classical {
+        label,
+        args,
+        on,
+        description,
+        in_sweeps,
+        on_resampled: None,
+    };
+    use MatchOn::{Descriptors, Images};
+    vec![
+        c("Pairwise", MatchArgs::Pairwise { metric: Distance::Cosine }, Descriptors, "cosine similarity of single descriptors".into(), true),
+        c("SeqSLAM-cosine", MatchArgs::SeqSlam { difference: Some(Distance::Cosine), resize: None, ds: Some(tw) }, Descriptors, format!("OpenSeqSLAM on cosine distances of the descriptors, ds {tw}"), true),
+        c("SeqSLAM-SAD-pixels", MatchArgs::SeqSlam { difference: None, resize: Some((64, 32)), ds: Some(tw) }, Images, format!("OpenSeqSLAM on its own pixel front-end (grey 64×32, 8×8 patch normalisation, SAD), ds {tw}"), false),
+        c("DD", MatchArgs::Delta { l: 16 }, Descriptors, "Delta Descriptors, L 16 (its paper's default)".into(), true),
+        c("HMM", MatchArgs::Hmm { difference: Some(Distance::Cosine), length: tw }, Descriptors, format!("HMM/Viterbi on cosine distances, length {tw}"), false),
+        c("ABLE", MatchArgs::Able { length: tw }, Descriptors, format!("ABLE, Hamming of mean-binarised concatenations, length {tw}"), true),
+        c("OPR", MatchArgs::Opr, Descriptors, "OPR lazy graph search, defaults".into(), false),
+    ]
+}
+
+/// Where a family's descriptors come from.
+#[derive(Clone, Debug)]
+pub(crate) enum Source {
+    /// `spl-extract` (VGG16-NetVLAD, the run's weights) on every traversal;
+    /// `bayer`: the Bayer pattern of raw mosaic images (Oxford RobotCar).
+    Cnn { bayer: Option<&'static str> },
+    /// Pixel descriptors of every traversal in one in-process stage;
+    /// `line`: what they are, for the report.
+    Pixels { line: String },
+}
+
+/// Rough stage costs, for ordering the pool (largest first).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Costs {
+    /// Training per epoch: `[positions only, BL, SPL]`.
+    pub learned: [f64; 3],
+    pub localize: f64,
+    pub classical: f64,
+    pub evaluate: f64,
+    /// Whether the costs above are for 200 frames and grow with the frames.
+    pub per_200_frames: bool,
+}
+
+impl Costs {
+    /// The CNN families' costs (Gardens Point, 200 frames: 1 per SPL epoch).
+    pub const BY_FRAMES: Costs = Costs {
+        learned: [0.3, 0.6, 1.0],
+        localize: 5.0,
+        classical: 2.0,
+        evaluate: 1.0,
+        per_200_frames: true,
+    };
+
+    fn scale(&self, inp: &TraversalInputs) -> f64 {
+        if self.per_200_frames {
+            inp.images.len() as f64 / 200.0
+        } else {
+            1.0
+        }
+    }
+
+    fn train(&self, m: &Model) -> f64 {
+        match (m.arch, m.inputs) {
+            (_, LearnedInputs::Positions) => self.learned[0],
+            (Arch::DeepSeqSlam, _) => self.learned[1],
+            _ => self.learned[2],
+        }
+    }
+}
+
+/// What a [`Family`] planned for one pair, for its hook.
+pub(crate) struct Pairing<'b> {
+    pub pair: &'b PairSpec,
+    pub reference: (&'b Output, &'b TraversalInputs),
+    pub query: (&'b Output, &'b TraversalInputs),
+    /// Every method of the experiment, in order.
+    pub methods: &'b [MethodRef],
+    /// The classical methods with their experiment method.
+    pub classical: Vec<(&'b Classical, &'b MethodRef)>,
+    pub eval: &'b EvalArgs,
+    /// Trained models by (reference, label).
+    pub models: &'b BTreeMap<(String, String), Stage>,
+}
+
+/// What a dataset adds to one pair after its evaluation is planned.
+pub(crate) type PairHook = fn(&mut Planner, &Pairing) -> Result<()>;
+
+/// One reference → query comparison of a [`Family`].
+pub(crate) struct PairSpec {
+    /// Experiment id, the prefix of its stage names (`gp-dl-nr`).
+    pub id: String,
+    pub reference: String,
+    pub query: String,
+    pub title: String,
+    /// The paper's tables it has a column in.
+    pub tables: Vec<PaperTable>,
+    pub hook: Option<PairHook>,
+}
+
+/// The experiments of one dataset.
+pub(crate) struct Family {
+    /// Stage-name tag (`gp` → `extract-gp-day_left`, `train-gp-day_left-spl`).
+    pub tag: String,
+    pub dataset: PaperDataset,
+    /// Traversals in extraction order.
+    pub traversals: Vec<(String, TraversalInputs)>,
+    /// The traversals models are trained on, in order.
+    pub references: Vec<String>,
+    pub pairs: Vec<PairSpec>,
+    pub source: Source,
+    /// The learned models trained on each reference and localised on each pair.
+    pub models: Vec<Model>,
+    /// Each learned method's description.
+    pub describe: fn(&Settings, &PairSpec, &Model) -> String,
+    pub classical: Vec<Classical>,
+    pub extra: Vec<ExtraModel>,
+    pub epochs: usize,
+    pub batch: Option<usize>,
+    /// Ground truth by position within this many metres, else by frame index.
+    pub metres: Option<f64>,
+    /// The experiments' training line.
+    pub training: String,
+    pub costs: Costs,
+}
+
+/// The CNN families' learned-method description.
+pub(crate) fn describe_cnn_model(s: &Settings, pair: &PairSpec, m: &Model) -> String {
+    format!(
+        "trained on {} ({}), softmax scores, TW {}",
+        pair.reference,
+        m.inputs.as_arg(),
+        s.tw
+    )
+}
+
+/// Plans the descriptors of every traversal; returns them by traversal,
+/// the front-end line and the `--weights` line of the evaluations.
+fn descriptors(
+    p: &mut Planner,
+    f: &Family,
+) -> Result<(BTreeMap<String, Output>, FrontEnd, String)> {
+    let s = p.s;
+    let mut out = BTreeMap::new();
+    match &f.source {
+        Source::Cnn { bayer } => {
+            let w = p.weights()?;
+            let manifest_sha = p.cache.file_sha(&s.weights)?;
+            for (t, inp) in &f.traversals {
+                let mut key = json!({"tool": p.tools.extract, "weights": w.sha256, "manifest": manifest_sha,
+                       "images": inp.images_sha, "precision": s.precision, "resize": "exact", "size": 224});
+                // Only when set: the keys of images read as stored stay as they were.
+                if let Some(b) = bayer {
+                    key["bayer"] = json!(b);
+                }
+                let st = p.cache.stage(&format!("extract-{}-{t}", f.tag), key);
+                let action = Action::Extract {
+                    images: inp.images.clone(),
+                    bayer: *bayer,
+                };
+                p.push(&st, action, Phase::Descriptors, inp.images.len() as f64);
+                out.insert(t.clone(), Output::of(&st, "descriptors.npy"));
+            }
+            let line = format!(
+                "VGG16-NetVLAD, weights {}, 224×224, {}{}",
+                w.line(),
+                s.precision,
+                bayer
+                    .map(|b| format!(
+                        " (raw Bayer {} images demosaiced bilinearly at full resolution)",
+                        b.to_uppercase()
+                    ))
+                    .unwrap_or_default()
+            );
+            Ok((out, FrontEnd { line, cnn: true }, w.line()))
+        }
+        Source::Pixels { line } => {
+            let mut key = json!({"version": crate::pixels::VERSION});
+            for (t, inp) in &f.traversals {
+                key[t.as_str()] = json!(inp.images_sha);
+            }
+            let st = p.cache.stage(&format!("pixels-{}", f.tag), key);
+            let lists = f
+                .traversals
+                .iter()
+                .map(|(t, inp)| (inp.images.clone(), format!("{t}.npy")))
+                .collect();
+            p.push(&st, Action::Pixels { lists }, Phase::Descriptors, 5.0);
+            for (t, _) in &f.traversals {
+                out.insert(t.clone(), Output::of(&st, &format!("{t}.npy")));
+            }
+            let front = FrontEnd {
+                line: line.clone(),
+                cnn: false,
+            };
+            Ok((out, front, line.clone()))
+        }
+    }
+}
+
+/// Plans a [`Family`] (see there).
+pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
+    let s = p.s;
+    let (desc, front, weights_line) = descriptors(p, f)?;
+    let traversal = |t: &str| -> Result<(&Output, &TraversalInputs)> {
+        let inp = f
+            .traversals
+            .iter()
+            .find(|(n, _)| n == t)
+            .map(|(_, i)| i)
+            .with_context(|| format!("{}: no traversal {t}", f.dataset.key()))?;
+        Ok((&desc[t], inp))
+    };
+    let mut models = BTreeMap::new();
+    for r in &f.references {
+        let (d, inp) = traversal(r)?;
+        for m in &f.models {
+            let mut args = TrainArgs::model(m.arch, m.inputs, s.tw, f.epochs);
+            args.batch = f.batch;
+            let cost = f.costs.train(m) * f.epochs as f64 * f.costs.scale(inp);
+            let name = format!("train-{}-{r}-{}", f.tag, m.label.to_lowercase());
+            let st = p.train(&name, d, inp, args, cost);
+            models.insert((r.clone(), m.label.to_string()), st);
+        }
+        for x in f.extra.iter().filter(|x| &x.reference == r) {
+            let name = format!("train-{}-{r}-{}", f.tag, x.label.to_lowercase());
+            let st = p.train(&name, d, inp, x.args.clone(), x.cost);
+            models.insert((r.clone(), x.label.clone()), st);
+        }
+    }
+    for pair in &f.pairs {
+        let id = pair.id.as_str();
+        let (rd, rin) = traversal(&pair.reference)?;
+        let (qd, qin) = traversal(&pair.query)?;
+        let scale = f.costs.scale(qin);
+        let mut methods = Vec::new();
+        for m in &f.models {
+            let model = &models[&(pair.reference.clone(), m.label.to_string())];
+            let name = format!("localize-{id}-{}", m.label.to_lowercase());
+            let st = p.localize(&name, model, qd, qin, f.costs.localize * scale);
+            methods.push(MethodRef {
+                label: m.label.to_string(),
+                dir: st.dir.clone(),
+                description: (f.describe)(s, pair, m),
+                kind: m.kind(),
+            });
+        }
+        for c in &f.classical {
+            let (upstream, inputs) = match c.on {
+                MatchOn::Images => (
+                    json!([rin.images_sha, qin.images_sha]),
+                    (rin.image_dir.clone(), qin.image_dir.clone()),
+                ),
+                // One stage may have written both (pixels): its key once.
+                MatchOn::Descriptors if rd.key == qd.key => {
+                    (json!([rd.key]), (rd.file.clone(), qd.file.clone()))
+                }
+                MatchOn::Descriptors => {
+                    (json!([rd.key, qd.key]), (rd.file.clone(), qd.file.clone()))
+                }
+            };
+            let name = format!("match-{id}-{}", c.label.to_lowercase());
+            let cost = f.costs.classical * scale;
+            let st = p.classical(&name, c.args.clone(), upstream, inputs, cost);
+            methods.push(MethodRef {
+                label: c.label.into(),
+                dir: st.dir.clone(),
+                description: c.description.clone(),
+                kind: MethodKind::Classical(c.args.method()),
+            });
+        }
+        let ground_truth = match f.metres {
+            Some(metres) => GroundTruth::Metres {
+                metres,
+                reference_positions: rin.positions.clone(),
+                query_positions: qin.positions.clone(),
+            },
+            None => GroundTruth::Frames(s.tolerance),
+        };
+        let eval_args = EvalArgs {
+            ground_truth: ground_truth.clone(),
+            dataset: f.dataset.key().into(),
+            reference: pair.reference.clone(),
+            query: pair.query.clone(),
+            tw: s.tw,
+            weights: weights_line.clone(),
+            images: Some((rin.image_dir.clone(), qin.image_dir.clone())),
+            query_map: None,
+            note: None,
+        };
+        let eval = p.evaluate(
+            &format!("eval-{id}"),
+            &methods,
+            eval_args.clone(),
+            f.costs.evaluate * scale,
+        );
+        if let Some(hook) = pair.hook {
+            let n = f.models.len();
+            hook(
+                p,
+                &Pairing {
+                    pair,
+                    reference: (rd, rin),
+                    query: (qd, qin),
+                    methods: &methods,
+                    classical: f.classical.iter().zip(&methods[n..]).collect(),
+                    eval: &eval_args,
+                    models: &models,
+                },
+            )?;
+        }
+        p.plan.experiments.push(Experiment {
+            id: id.into(),
+            dataset: f.dataset,
+            reference: pair.reference.clone(),
+            query: pair.query.clone(),
+            title: pair.title.clone(),
+            methods,
+            eval,
+            front_end: front.clone(),
+            training: f.training.clone(),
+            ground_truth,
+            tables: pair.tables.clone(),
+        });
+    }
+    Ok(())
+}
+
+/// The experiment's classical methods that stand for every level of the
+/// sweeps that leave the descriptors alone (noise, drift).
+pub(crate) fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
+    c.classical
+        .iter()
+        .filter(|(spec, _)| spec.in_sweeps)
+        .map(|(_, m)| (*m).clone())
+        .collect()
+}
+
+/// The experiment's classical methods in the sweeps, to re-run on each
+/// resampled query (on descriptors: a resampled query has no image folder).
+pub(crate) fn sweep_resampled(c: &Pairing) -> Vec<crate::sweep::Classical> {
+    c.classical
+        .iter()
+        .filter(|(spec, _)| spec.in_sweeps)
+        .map(|(spec, _)| crate::sweep::Classical {
+            label: spec.label.into(),
+            args: match spec.on {
+                MatchOn::Descriptors => spec.args.clone(),
+                MatchOn::Images => spec
+                    .on_resampled
+                    .clone()
+                    .expect("a method on images in the sweeps says how it runs on descriptors"),
+            },
+            reference: c.reference.0.clone(),
+            description: format!("{}, on the resampled query", spec.description),
+        })
+        .collect()
+}

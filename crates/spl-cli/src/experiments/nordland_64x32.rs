@@ -1,0 +1,253 @@
+//! Nordland 64×32 summer→winter (offline mirror): pixel descriptors (the
+//! frames are too small for the CNN), SPL, BL and the positions-only
+//! ablation on summer, the classical methods on pixels, the query-perturbation
+//! sweeps on the real GPS, and the Table VI timing.
+
+use super::dataset::DatasetPlan;
+use super::family::{self, Classical, Costs, Family, MatchOn, Model, PairSpec, Pairing, Source};
+use super::nordland_gps::gps_disagreement;
+use crate::graph::{Action, Phase, TimingInputs};
+use crate::inputs::{load, prepare};
+use crate::plan::{MethodKind, PaperDataset, PaperTable, Skipped, TimingRun};
+use crate::planner::Planner;
+use crate::settings::Settings;
+use crate::sweep;
+use crate::tools::{Arch, Distance, MatchArgs};
+use anyhow::{Context, Result};
+use serde_json::json;
+use std::path::Path;
+
+/// The dataset's entry in [`super::DATASETS`].
+pub(crate) fn dataset() -> DatasetPlan {
+    DatasetPlan {
+        what: "Nordland 64×32 summer→winter (Tables III, V, VI)",
+        dataset: spl_data::Dataset::Nordland64x32,
+        how: "Nordland 64×32 is needed (`make data-nordland_64x32 data-nordland_gps`)",
+        required: true,
+        left_out: |s| (!s.nordland).then_some("--skip-nordland"),
+        incomplete: |_| None,
+        plan,
+    }
+}
+
+const FRONT_END: &str = "no CNN: pixel descriptors (64×32 grey, 8×8 patch-normalised, centred, L2-normalised); SeqSLAM/HMM on OpenSeqSLAM's SAD pixel front-end";
+
+/// A count with thousands separators (`3,576`).
+fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, ch) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(ch);
+    }
+    out
+}
+
+fn describe(s: &Settings, pair: &PairSpec, m: &Model) -> String {
+    format!(
+        "trained on {} pixel descriptors ({}), {} GPS as query positions, TW {}",
+        pair.reference,
+        m.inputs.as_arg(),
+        pair.query,
+        s.tw
+    )
+}
+
+fn classical(tw: usize) -> Vec<Classical> {
+    let c = |label, args, on, description: String, in_sweeps, on_resampled| Classical {
+        label,
+        args,
+        on,
+        description,
+        in_sweeps,
+        on_resampled,
+    };
+    use MatchOn::{Descriptors, Images};
+    vec![
+        c("Pairwise", MatchArgs::Pairwise { metric: Distance::Cosine }, Descriptors, "cosine similarity of pixel descriptors".into(), true, None),
+        c(
+            "SeqSLAM-SAD-pixels",
+            MatchArgs::SeqSlam { difference: None, resize: None, ds: Some(tw) },
+            Images,
+            format!("OpenSeqSLAM on its pixel front-end (64×32 grey, 8×8 patch normalisation, SAD), ds {tw}"),
+            true,
+            // SAD on the pixel descriptors: the resampled query has no image folder.
+            Some(MatchArgs::SeqSlam { difference: Some(Distance::Sad), resize: None, ds: Some(tw) }),
+        ),
+        c("DD", MatchArgs::Delta { l: 16 }, Descriptors, "Delta Descriptors on pixel descriptors, L 16".into(), true, None),
+        c("HMM-SAD-pixels", MatchArgs::Hmm { difference: None, length: tw }, Images, format!("HMM/Viterbi on the SAD pixel difference matrix, length {tw}"), false, None),
+    ]
+}
+
+fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
+    let s = p.s;
+    let nl = spl_data::nordland::NAME_64X32;
+    let opts = spl_data::LoadOptions::default();
+    // GPS in local metres (one transverse-Mercator projection for both
+    // seasons), so position noise and drift have units; spl-train
+    // standardises them per axis on summer (SPEC §2).
+    let (summer, winter) = (load(nl, "summer", &opts)?, load(nl, "winter", &opts)?);
+    let all: Vec<&spl_data::Positions> = [&summer, &winter]
+        .iter()
+        .filter_map(|t| t.positions.as_ref())
+        .collect();
+    let proj =
+        spl_data::LocalProjection::fit(&all).context("Nordland positions are not GPS degrees")?;
+    let su = prepare(p.cache, nl, "summer", summer, Some(&proj))?;
+    let wi = prepare(p.cache, nl, "winter", winter, Some(&proj))?;
+    let n = thousands(su.images.len());
+    p.plan.data.push(format!(
+        "Nordland 64×32 summer/winter: {} ({n} frames each, every 10th frame of the 1-fps extraction; GPS from nordland_gps, row-aligned and tail-padded, projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on summer by spl-train)",
+        root.display(),
+        proj.lat0,
+        proj.lon0
+    ));
+    p.plan
+        .data
+        .push(gps_disagreement(&su.xy, &wi.xy, ("summer", "winter")));
+    let f = Family {
+        tag: "nordland".into(),
+        dataset: PaperDataset::Nordland,
+        traversals: vec![("summer".into(), su), ("winter".into(), wi)],
+        references: vec!["summer".into()],
+        pairs: vec![PairSpec {
+            id: "nordland-summer-winter".into(),
+            reference: "summer".into(),
+            query: "winter".into(),
+            title: format!("Nordland 0.1 fps summer→winter (64×32 mirror, {n} frames)"),
+            tables: vec![PaperTable::III],
+            hook: Some(extras),
+        }],
+        source: Source::Pixels {
+            line: FRONT_END.into(),
+        },
+        models: vec![family::SPL, family::BL, family::SPL_POSITIONS],
+        describe,
+        classical: classical(s.tw),
+        extra: Vec::new(),
+        epochs: s.nordland_epochs,
+        batch: s.nordland_batch,
+        metres: None,
+        training: format!(
+            "{} epochs, {}, Adam lr 1e-3, plateau on top-1, TW {}, GPS standardised × 500, seed 0",
+            s.nordland_epochs,
+            match s.nordland_batch {
+                Some(b) => format!("mini-batches of {b} windows"),
+                None => "full batch".into(),
+            },
+            s.tw
+        ),
+        costs: Costs {
+            learned: [3.0, 10.0, 18.0],
+            localize: 20.0,
+            classical: 30.0,
+            evaluate: 2.0,
+            per_200_frames: false,
+        },
+    };
+    family::plan(p, &f)?;
+    Ok(Vec::new())
+}
+
+/// The sweeps and the Table VI timing.
+fn extras(p: &mut Planner, c: &Pairing) -> Result<()> {
+    if p.s.sweeps {
+        sweeps(p, c);
+    }
+    if p.s.timing {
+        timing(p, c);
+    }
+    Ok(())
+}
+
+/// The query-perturbation sweeps on the real GPS: the learned models but BL
+/// against the classical methods.
+fn sweeps(p: &mut Planner, c: &Pairing) {
+    let r = &c.pair.reference;
+    let learned = c
+        .methods
+        .iter()
+        .filter_map(|m| match m.kind {
+            MethodKind::Learned { arch, .. } if arch != Arch::DeepSeqSlam => Some(sweep::Learned {
+                label: m.label.clone(),
+                train: c.models[&(r.clone(), m.label.clone())].clone(),
+                description: m.description.clone(),
+                kind: m.kind,
+            }),
+            _ => None,
+        })
+        .collect();
+    let base = sweep::Base {
+        id: c.pair.id.clone(),
+        title: "Nordland 0.1 fps summer→winter".into(),
+        query: c.query.0.clone(),
+        positions: (c.query.1.positions.clone(), c.query.1.positions_sha.clone()),
+        learned,
+        classical_fixed: family::sweep_fixed(c),
+        classical_speed: family::sweep_resampled(c),
+        eval_args: c.eval.clone(),
+        // Fewer levels and models than on Gardens Point: each Nordland
+        // localisation scores 3,576 × 3,567 places.
+        kinds: sweep::kinds(
+            "native",
+            vec![0.0, 200.0, 1000.0],
+            vec![0.0, 0.5, 2.0],
+            vec![0.5, 1.0, 2.0],
+        ),
+    };
+    let (st, sw) = sweep::plan(p.cache, &p.tools, &base);
+    p.plan.stages.extend(st);
+    p.plan.sweeps.extend(sw);
+}
+
+/// Table VI on this pair: SPL, SeqSLAM on the image folders and Delta
+/// Descriptors, each alone with every core.
+fn timing(p: &mut Planner, c: &Pairing) {
+    let s = p.s;
+    let Some(model) = c.models.get(&(c.pair.reference.clone(), "SPL".into())) else {
+        return;
+    };
+    let ((rd, rin), (qd, qin)) = (c.reference, c.query);
+    let frames = rin.images.len();
+    let st = p.cache.stage(
+        &format!("timing-nordland-{frames}"),
+        json!({"tools": [p.tools.localize, p.tools.matcher], "model": model.key, "pixels": rd.key,
+               "images": [rin.images_sha, qin.images_sha], "device": s.device}),
+    );
+    let action = Action::Timing(Box::new(TimingInputs {
+        model: model.path("run"),
+        query_descriptors: qd.file.clone(),
+        query_positions: qin.positions.clone(),
+        reference_descriptors: rd.file.clone(),
+        reference_images: rin.image_dir.clone(),
+        query_images: qin.image_dir.clone(),
+        frames,
+        data: format!(
+            "Nordland 64×32 summer→winter, {} frames (real)",
+            thousands(frames)
+        ),
+    }));
+    p.push(&st, action, Phase::Timing, 0.0);
+    let labels = vec![
+        ("SPL", "SPL".to_string()),
+        ("SeqSLAM", "SeqSLAM-SAD-pixels".to_string()),
+        ("DD", "DD".to_string()),
+    ];
+    p.plan.timing.push(TimingRun {
+        stage: st,
+        experiment: Some((c.pair.id.clone(), labels)),
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn thousands_groups_digits() {
+        assert_eq!(super::thousands(3576), "3,576");
+        assert_eq!(super::thousands(35768), "35,768");
+        assert_eq!(super::thousands(200), "200");
+        assert_eq!(super::thousands(1_000_000), "1,000,000");
+    }
+}

@@ -1,0 +1,135 @@
+//! The experiment graph: stages, what each runs (with its tool's typed
+//! options), and the phases they run in. Every stage is planned before
+//! anything runs: its key depends on its inputs and on its upstream stages'
+//! keys, not on their outputs.
+
+use crate::stage::Stage;
+use crate::tools::{EvalArgs, MatchArgs, TrainArgs};
+use std::path::PathBuf;
+
+/// The phases of a run, in order; the stages of one phase are independent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Phase {
+    /// Descriptors of every traversal.
+    Descriptors = 1,
+    /// Training, the classical methods and the query perturbations.
+    TrainingAndClassical = 2,
+    /// Localisation with the trained models.
+    Localisation = 3,
+    /// Evaluation.
+    Evaluation = 4,
+    /// Table VI timing (alone, with every core).
+    Timing = 5,
+}
+
+impl Phase {
+    /// The phase's number, as the plan prints it.
+    pub fn number(self) -> u8 {
+        self as u8
+    }
+
+    /// What the phase does.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Descriptors => "descriptors",
+            Phase::TrainingAndClassical => "training and classical methods",
+            Phase::Localisation => "localisation",
+            Phase::Evaluation => "evaluation",
+            Phase::Timing => "Table VI timing",
+        }
+    }
+}
+
+/// What a stage does.
+#[derive(Clone, Debug)]
+pub enum Action {
+    /// `spl-extract` on a list of images; `bayer`: their Bayer pattern
+    /// (`--bayer`), for raw mosaics to demosaic.
+    Extract {
+        images: Vec<PathBuf>,
+        bayer: Option<&'static str>,
+    },
+    /// Pixel descriptors of image lists, in-process: each list to the
+    /// stage-folder file named beside it.
+    Pixels { lists: Vec<(Vec<PathBuf>, String)> },
+    /// `spl-train`.
+    Train {
+        descriptors: PathBuf,
+        positions: PathBuf,
+        args: TrainArgs,
+    },
+    /// `spl-perturb` on a query traversal (descriptors and positions).
+    Perturb {
+        descriptors: PathBuf,
+        positions: PathBuf,
+        args: Vec<String>,
+    },
+    /// `spl-localize`.
+    Localize {
+        model: PathBuf,
+        query: PathBuf,
+        positions: PathBuf,
+    },
+    /// `spl-match`.
+    Match {
+        args: MatchArgs,
+        reference: PathBuf,
+        query: PathBuf,
+    },
+    /// `spl-eval evaluate` of labelled method folders.
+    Evaluate {
+        methods: Vec<(String, PathBuf)>,
+        args: EvalArgs,
+    },
+    /// Table VI timing on a real pair: SPL on its descriptors, SeqSLAM on
+    /// the image folders, Delta Descriptors on the descriptors.
+    Timing(Box<TimingInputs>),
+    /// Table VI timing on a synthetic route (`--full`).
+    TimingSynthetic { frames: usize, dim: usize },
+}
+
+/// The inputs of a Table VI timing on a real pair.
+#[derive(Clone, Debug)]
+pub struct TimingInputs {
+    /// The SPL model folder.
+    pub model: PathBuf,
+    pub query_descriptors: PathBuf,
+    pub query_positions: PathBuf,
+    pub reference_descriptors: PathBuf,
+    pub reference_images: PathBuf,
+    pub query_images: PathBuf,
+    /// Frames of each traversal.
+    pub frames: usize,
+    /// What the data is, for `timing.json`.
+    pub data: String,
+}
+
+/// A file written by a stage, with that stage's key.
+#[derive(Clone, Debug)]
+pub struct Output {
+    pub file: PathBuf,
+    pub key: String,
+}
+
+impl Output {
+    /// `name` inside `stage`'s folder.
+    pub fn of(stage: &Stage, name: &str) -> Self {
+        Output {
+            file: stage.path(name),
+            key: stage.key.clone(),
+        }
+    }
+}
+
+/// A planned stage.
+#[derive(Clone, Debug)]
+pub struct Planned {
+    /// Folder, key, fingerprint.
+    pub stage: Stage,
+    /// What to run.
+    pub action: Action,
+    /// When.
+    pub phase: Phase,
+    /// Rough cost, for ordering the pool (largest first).
+    pub cost: f64,
+}

@@ -1,0 +1,135 @@
+//! The plan being built: one method per kind of stage, each keyed by what
+//! determines its outputs (tool hash, typed options, upstream keys, input
+//! hashes). The experiments of [`crate::experiments`] are written with it.
+
+use crate::graph::{Action, Output, Phase, Planned};
+use crate::inputs::TraversalInputs;
+use crate::plan::{read_weights, MethodRef, Plan, WeightsInfo};
+use crate::settings::Settings;
+use crate::stage::{Stage, StageCache};
+use crate::tools::{EvalArgs, MatchArgs, ToolHashes, TrainArgs};
+use anyhow::Result;
+use serde_json::{json, Value};
+use std::path::PathBuf;
+
+/// The plan being built, with what every stage key needs.
+pub(crate) struct Planner<'a> {
+    pub cache: &'a StageCache,
+    pub s: &'a Settings,
+    pub tools: ToolHashes,
+    pub plan: Plan,
+}
+
+impl Planner<'_> {
+    /// Adds a stage.
+    pub fn push(&mut self, stage: &Stage, action: Action, phase: Phase, cost: f64) {
+        self.plan.stages.push(Planned {
+            stage: stage.clone(),
+            action,
+            phase,
+            cost,
+        });
+    }
+
+    /// The encoder weights (read once).
+    pub fn weights(&mut self) -> Result<WeightsInfo> {
+        if self.plan.weights.id.is_empty() {
+            self.plan.weights = read_weights(self.cache, &self.s.weights)?;
+        }
+        Ok(self.plan.weights.clone())
+    }
+
+    /// An `spl-train` stage on `descriptors` and the positions of `inp`.
+    pub fn train(
+        &mut self,
+        name: &str,
+        descriptors: &Output,
+        inp: &TraversalInputs,
+        args: TrainArgs,
+        cost: f64,
+    ) -> Stage {
+        let st = self.cache.stage(
+            name,
+            json!({"tool": self.tools.train, "descriptors": descriptors.key, "positions": inp.positions_sha, "args": args.to_args()}),
+        );
+        let action = Action::Train {
+            descriptors: descriptors.file.clone(),
+            positions: inp.positions.clone(),
+            args,
+        };
+        self.push(&st, action, Phase::TrainingAndClassical, cost);
+        st
+    }
+
+    /// An `spl-localize` stage: the model of `model` on `query` with the
+    /// positions of `inp`.
+    pub fn localize(
+        &mut self,
+        name: &str,
+        model: &Stage,
+        query: &Output,
+        inp: &TraversalInputs,
+        cost: f64,
+    ) -> Stage {
+        let st = self.cache.stage(
+            name,
+            json!({"tool": self.tools.localize, "model": model.key, "query": query.key, "positions": inp.positions_sha}),
+        );
+        let action = Action::Localize {
+            model: model.path("run"),
+            query: query.file.clone(),
+            positions: inp.positions.clone(),
+        };
+        self.push(&st, action, Phase::Localisation, cost);
+        st
+    }
+
+    /// An `spl-match` stage; `upstream` identifies its inputs in the key.
+    pub fn classical(
+        &mut self,
+        name: &str,
+        args: MatchArgs,
+        upstream: Value,
+        (reference, query): (PathBuf, PathBuf),
+        cost: f64,
+    ) -> Stage {
+        let st = self.cache.stage(
+            name,
+            json!({"tool": self.tools.matcher, "method": args.method(), "args": args.to_args(), "inputs": upstream}),
+        );
+        let action = Action::Match {
+            args,
+            reference,
+            query,
+        };
+        self.push(&st, action, Phase::TrainingAndClassical, cost);
+        st
+    }
+
+    /// The `spl-eval evaluate` stage of one experiment's methods.
+    pub fn evaluate(
+        &mut self,
+        name: &str,
+        methods: &[MethodRef],
+        args: EvalArgs,
+        cost: f64,
+    ) -> Stage {
+        let keys: Vec<&str> = methods
+            .iter()
+            .map(|m| m.dir.file_name().and_then(|n| n.to_str()).unwrap_or(""))
+            .collect();
+        let st = self.cache.stage(
+            name,
+            json!({"tool": self.tools.eval, "methods": keys, "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": args.to_args()}),
+        );
+        let action = Action::Evaluate {
+            methods: methods
+                .iter()
+                .map(|m| (m.label.clone(), m.dir.clone()))
+                .collect(),
+            args,
+        };
+        self.push(&st, action, Phase::Evaluation, cost);
+        st
+    }
+}

@@ -1,0 +1,47 @@
+//! The settings of a reproduction run: the `spl reproduce` options, resolved.
+
+use std::path::PathBuf;
+
+/// Settings of a reproduction run (the CLI's options, resolved).
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Encoder weights manifest.
+    pub weights: PathBuf,
+    /// TW of SPL / BL and of the sequence methods' length where they have one.
+    pub tw: usize,
+    /// Epochs on Gardens Point (paper: 200).
+    pub gp_epochs: usize,
+    /// Epochs on Nordland.
+    pub nordland_epochs: usize,
+    /// Mini-batch on Nordland, 64×32 and full frames (None = all windows, the paper's full batch).
+    pub nordland_batch: Option<usize>,
+    /// Epochs on the datasets beyond the mirror: Nordland full frames,
+    /// Oxford RobotCar, St Lucia.
+    pub large_epochs: usize,
+    /// Frame tolerance of the single-tolerance metrics (Tables IV, V).
+    pub tolerance: usize,
+    /// Parallel jobs.
+    pub jobs: usize,
+    /// libtorch / rayon threads per job.
+    pub threads_per_job: usize,
+    /// Device for extraction, training and localisation (`auto`, `cpu`, `cuda`).
+    pub device: String,
+    /// Encoder precision (`fp32`, `bf16`, `auto`), passed to spl-extract as given.
+    pub precision: String,
+    /// Also time a synthetic 35,768-frame route.
+    pub full: bool,
+    /// Gardens Point.
+    pub gardens_point: bool,
+    /// Nordland 64×32 summer→winter (and full-frame summer→fall when present).
+    pub nordland: bool,
+    /// Oxford RobotCar overcast→sunlight and overcast→night, when present.
+    pub oxford: bool,
+    /// St Lucia 190809_0845 → the paper's query traversals, when present.
+    pub st_lucia: bool,
+    /// Table VI timing.
+    pub timing: bool,
+    /// Query-perturbation sweeps (noise, drift, speed) and the robustness-trained SPL models.
+    pub sweeps: bool,
+    /// TWs of the AUC-against-TW figure (empty: not run).
+    pub tw_sweep: Vec<usize>,
+}

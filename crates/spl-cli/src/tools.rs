@@ -1,0 +1,461 @@
+//! The tools `spl reproduce` runs and the typed options of each. A stage
+//! carries its tool's options as values; the one builder per tool here
+//! (`to_args`) writes them as that tool's command-line options, and nothing
+//! reads them back. A field that is `None` leaves the option out, so the
+//! tool's own default applies.
+//!
+//! The stage keys hash `to_args()`, so a change to a builder's output
+//! re-runs the stages it feeds (on purpose: the command changed).
+
+use std::path::PathBuf;
+
+/// The learned architecture (`spl-train --arch`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Arch {
+    /// Sequential Place Learning.
+    Spl,
+    /// The DeepSeqSLAM baseline (BL).
+    DeepSeqSlam,
+}
+
+impl Arch {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            Arch::Spl => "spl",
+            Arch::DeepSeqSlam => "deepseqslam",
+        }
+    }
+}
+
+/// What a learned model reads (`spl-train --inputs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LearnedInputs {
+    /// Descriptors and positions (the paper's SPL and BL).
+    Both,
+    /// Descriptors alone (ablation).
+    Descriptors,
+    /// Positions alone (ablation).
+    Positions,
+}
+
+impl LearnedInputs {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            LearnedInputs::Both => "both",
+            LearnedInputs::Descriptors => "descriptors",
+            LearnedInputs::Positions => "positions",
+        }
+    }
+}
+
+/// A robustness option of `spl-train` (off in the paper's settings).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Augment {
+    /// Gaussian noise on the training positions, σ in `unit`.
+    Noise { sigma: f64, unit: &'static str },
+    /// Training windows resampled at speeds drawn from `[min, max]`.
+    Speed { min: f64, max: f64 },
+}
+
+impl Augment {
+    /// The options, as written on a command line.
+    pub fn to_args(&self) -> Vec<String> {
+        match self {
+            Augment::Noise { sigma, unit } => vec![
+                "--augment-noise".into(),
+                sigma.to_string(),
+                "--augment-unit".into(),
+                unit.to_string(),
+            ],
+            Augment::Speed { min, max } => vec!["--augment-speed".into(), format!("{min},{max}")],
+        }
+    }
+}
+
+/// `spl-train` options (the reference, positions and output are the stage's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainArgs {
+    /// `--arch` (None: the tool's default, SPL).
+    pub arch: Option<Arch>,
+    /// `--inputs` (None: the tool's default, both).
+    pub inputs: Option<LearnedInputs>,
+    /// `--tw`.
+    pub tw: usize,
+    /// `--epochs`.
+    pub epochs: usize,
+    /// `--seed`.
+    pub seed: u64,
+    /// `--batch-size` (None: all windows, the paper's full batch).
+    pub batch: Option<usize>,
+    /// Robustness options.
+    pub augment: Vec<Augment>,
+}
+
+impl TrainArgs {
+    /// A model of `arch` on `inputs`, seed 0, no augmentation.
+    pub fn model(arch: Arch, inputs: LearnedInputs, tw: usize, epochs: usize) -> Self {
+        TrainArgs {
+            arch: Some(arch),
+            inputs: Some(inputs),
+            tw,
+            epochs,
+            seed: 0,
+            batch: None,
+            augment: Vec::new(),
+        }
+    }
+
+    /// The options, in the order `spl reproduce` has always written them.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(arch) = self.arch {
+            a.extend(["--arch".into(), arch.as_arg().into()]);
+        }
+        if let Some(i) = self.inputs {
+            a.extend(["--inputs".into(), i.as_arg().into()]);
+        }
+        a.extend([
+            "--tw".into(),
+            self.tw.to_string(),
+            "--epochs".into(),
+            self.epochs.to_string(),
+            "--seed".into(),
+            self.seed.to_string(),
+        ]);
+        if let Some(b) = self.batch {
+            a.extend(["--batch-size".into(), b.to_string()]);
+        }
+        for x in &self.augment {
+            a.extend(x.to_args());
+        }
+        a
+    }
+}
+
+/// A difference or similarity measure of `spl-match` (`--metric`, `--difference`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Distance {
+    /// Cosine.
+    Cosine,
+    /// Sum of absolute differences.
+    Sad,
+}
+
+impl Distance {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            Distance::Cosine => "cosine",
+            Distance::Sad => "sad",
+        }
+    }
+}
+
+/// `spl-match METHOD` and its options (inputs and output are the stage's).
+#[derive(Clone, Debug, PartialEq)]
+pub enum MatchArgs {
+    /// Single-image matching.
+    Pairwise { metric: Distance },
+    /// OpenSeqSLAM; `resize` makes it read image folders at that size.
+    SeqSlam {
+        difference: Option<Distance>,
+        resize: Option<(u32, u32)>,
+        ds: Option<usize>,
+    },
+    /// Delta Descriptors.
+    Delta { l: usize },
+    /// HMM / Viterbi.
+    Hmm {
+        difference: Option<Distance>,
+        length: usize,
+    },
+    /// ABLE.
+    Able { length: usize },
+    /// OPR lazy graph search, its defaults.
+    Opr,
+}
+
+impl MatchArgs {
+    /// The `spl-match` subcommand.
+    pub fn method(&self) -> &'static str {
+        match self {
+            MatchArgs::Pairwise { .. } => "pairwise",
+            MatchArgs::SeqSlam { .. } => "seqslam",
+            MatchArgs::Delta { .. } => "delta",
+            MatchArgs::Hmm { .. } => "hmm",
+            MatchArgs::Able { .. } => "able",
+            MatchArgs::Opr => "opr",
+        }
+    }
+
+    /// The subcommand's options.
+    pub fn to_args(&self) -> Vec<String> {
+        let opt = |name: &str, v: String| vec![name.to_string(), v];
+        match self {
+            MatchArgs::Pairwise { metric } => opt("--metric", metric.as_arg().into()),
+            MatchArgs::SeqSlam {
+                difference,
+                resize,
+                ds,
+            } => {
+                let mut a = Vec::new();
+                if let Some(d) = difference {
+                    a.extend(opt("--difference", d.as_arg().into()));
+                }
+                if let Some((w, h)) = resize {
+                    a.extend(opt("--resize", format!("{w}x{h}")));
+                }
+                if let Some(ds) = ds {
+                    a.extend(opt("--ds", ds.to_string()));
+                }
+                a
+            }
+            MatchArgs::Delta { l } => opt("--l", l.to_string()),
+            MatchArgs::Hmm { difference, length } => {
+                let mut a = Vec::new();
+                if let Some(d) = difference {
+                    a.extend(opt("--difference", d.as_arg().into()));
+                }
+                a.extend(opt("--length", length.to_string()));
+                a
+            }
+            MatchArgs::Able { length } => opt("--length", length.to_string()),
+            MatchArgs::Opr => Vec::new(),
+        }
+    }
+}
+
+/// How `spl-eval` decides whether a match is right.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GroundTruth {
+    /// By frame index, within this many frames (aligned traversals).
+    Frames(usize),
+    /// By position, within `metres` of the query's position.
+    Metres {
+        metres: f64,
+        reference_positions: PathBuf,
+        query_positions: PathBuf,
+    },
+}
+
+impl GroundTruth {
+    /// One line for the plan and the report: `±2 frames` or `within 20 m (positions)`.
+    pub fn describe(&self) -> String {
+        match self {
+            GroundTruth::Frames(t) => format!("±{t} frames"),
+            GroundTruth::Metres { metres, .. } => format!("within {metres} m (positions)"),
+        }
+    }
+
+    /// The metre tolerance, when judged by position.
+    pub fn metres(&self) -> Option<f64> {
+        match self {
+            GroundTruth::Frames(_) => None,
+            GroundTruth::Metres { metres, .. } => Some(*metres),
+        }
+    }
+
+    fn to_args(&self) -> Vec<String> {
+        match self {
+            GroundTruth::Frames(t) => vec!["--tolerance".into(), t.to_string()],
+            GroundTruth::Metres {
+                metres,
+                reference_positions,
+                query_positions,
+            } => vec![
+                "--ref-positions".into(),
+                reference_positions.display().to_string(),
+                "--query-positions".into(),
+                query_positions.display().to_string(),
+                "--metres".into(),
+                metres.to_string(),
+            ],
+        }
+    }
+}
+
+/// `spl-eval evaluate` options (the methods and output are the stage's).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalArgs {
+    /// Ground truth.
+    pub ground_truth: GroundTruth,
+    /// `--dataset`, `--reference`, `--query`: names the experiment (and the paper's numbers).
+    pub dataset: String,
+    pub reference: String,
+    pub query: String,
+    /// `--tw`.
+    pub tw: usize,
+    /// `--weights`: the front-end line of the report.
+    pub weights: String,
+    /// Image folders of the strip figure (reference, query); None: no figure.
+    pub images: Option<(PathBuf, PathBuf)>,
+    /// `--query-map` of a resampled query.
+    pub query_map: Option<PathBuf>,
+    /// `--note`.
+    pub note: Option<String>,
+}
+
+impl EvalArgs {
+    /// The options, in the order `spl reproduce` has always written them.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = self.ground_truth.to_args();
+        a.extend([
+            "--dataset".into(),
+            self.dataset.clone(),
+            "--reference".into(),
+            self.reference.clone(),
+            "--query".into(),
+            self.query.clone(),
+            "--tw".into(),
+            self.tw.to_string(),
+            "--weights".into(),
+            self.weights.clone(),
+        ]);
+        if let Some((r, q)) = &self.images {
+            a.extend([
+                "--reference-images".into(),
+                r.display().to_string(),
+                "--query-images".into(),
+                q.display().to_string(),
+            ]);
+        }
+        if let Some(m) = &self.query_map {
+            a.extend(["--query-map".into(), m.display().to_string()]);
+        }
+        if let Some(n) = &self.note {
+            a.extend(["--note".into(), n.clone()]);
+        }
+        a
+    }
+}
+
+/// SHA-256 of each tool binary, part of the keys of the stages that run it.
+#[derive(Clone, Debug, Default)]
+pub struct ToolHashes {
+    pub extract: String,
+    pub train: String,
+    pub localize: String,
+    pub matcher: String,
+    pub eval: String,
+    /// Empty when the sweeps are off (spl-perturb is not needed then).
+    pub perturb: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strings(a: &[&str]) -> Vec<String> {
+        a.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn train_options_leave_out_what_is_unset() {
+        let mut t = TrainArgs::model(Arch::DeepSeqSlam, LearnedInputs::Both, 10, 200);
+        t.batch = Some(64);
+        assert_eq!(
+            t.to_args(),
+            strings(&[
+                "--arch",
+                "deepseqslam",
+                "--inputs",
+                "both",
+                "--tw",
+                "10",
+                "--epochs",
+                "200",
+                "--seed",
+                "0",
+                "--batch-size",
+                "64"
+            ])
+        );
+        let robust = TrainArgs {
+            arch: None,
+            inputs: None,
+            augment: vec![Augment::Speed { min: 0.5, max: 2.0 }],
+            ..TrainArgs::model(Arch::Spl, LearnedInputs::Both, 4, 3)
+        };
+        assert_eq!(
+            robust.to_args(),
+            strings(&[
+                "--tw",
+                "4",
+                "--epochs",
+                "3",
+                "--seed",
+                "0",
+                "--augment-speed",
+                "0.5,2"
+            ])
+        );
+    }
+
+    #[test]
+    fn match_options_name_the_method_and_its_settings() {
+        let s = MatchArgs::SeqSlam {
+            difference: None,
+            resize: Some((64, 32)),
+            ds: Some(10),
+        };
+        assert_eq!(s.method(), "seqslam");
+        assert_eq!(s.to_args(), strings(&["--resize", "64x32", "--ds", "10"]));
+        let h = MatchArgs::Hmm {
+            difference: Some(Distance::Cosine),
+            length: 5,
+        };
+        assert_eq!(
+            h.to_args(),
+            strings(&["--difference", "cosine", "--length", "5"])
+        );
+        assert!(MatchArgs::Opr.to_args().is_empty());
+    }
+
+    #[test]
+    fn eval_options_put_ground_truth_first_and_figures_last() {
+        let e = EvalArgs {
+            ground_truth: GroundTruth::Metres {
+                metres: 20.0,
+                reference_positions: "r.csv".into(),
+                query_positions: "q.csv".into(),
+            },
+            dataset: "st_lucia".into(),
+            reference: "a".into(),
+            query: "b".into(),
+            tw: 10,
+            weights: "w".into(),
+            images: Some(("ri".into(), "qi".into())),
+            query_map: Some("m.csv".into()),
+            note: Some("n".into()),
+        };
+        let a = e.to_args();
+        assert_eq!(
+            a[..6],
+            strings(&[
+                "--ref-positions",
+                "r.csv",
+                "--query-positions",
+                "q.csv",
+                "--metres",
+                "20"
+            ])
+        );
+        assert_eq!(
+            a[a.len() - 8..],
+            strings(&[
+                "--reference-images",
+                "ri",
+                "--query-images",
+                "qi",
+                "--query-map",
+                "m.csv",
+                "--note",
+                "n"
+            ])
+        );
+        assert_eq!(e.ground_truth.describe(), "within 20 m (positions)");
+        assert_eq!(GroundTruth::Frames(2).describe(), "±2 frames");
+    }
+}
