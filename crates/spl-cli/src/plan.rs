@@ -2,76 +2,12 @@
 //! sweeps, timings and skipped lines the report is made of. Built by
 //! [`crate::experiments::build`]; run by [`crate::run`]; read by the report.
 
-use crate::graph::Planned;
+use crate::graph::{MethodRef, Planned};
 use crate::stage::{Stage, StageCache};
-use crate::tools::{Arch, GroundTruth, LearnedInputs};
+use crate::tools::GroundTruth;
 use anyhow::{Context, Result};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-
-/// What a method of an experiment is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum MethodKind {
-    /// A model trained with `spl-train`; `augmented`: with a robustness option.
-    Learned {
-        arch: Arch,
-        inputs: LearnedInputs,
-        augmented: bool,
-    },
-    /// A classical method of `spl-match` (its subcommand).
-    Classical(&'static str),
-}
-
-impl MethodKind {
-    /// An ablation (a learned model on descriptors alone or positions alone):
-    /// the paper has no number for it.
-    pub fn is_ablation(self) -> bool {
-        matches!(
-            self,
-            MethodKind::Learned {
-                inputs: LearnedInputs::Descriptors | LearnedInputs::Positions,
-                ..
-            }
-        )
-    }
-
-    /// The positions-only ablation (left out of the main tables).
-    pub fn is_positions_only(self) -> bool {
-        matches!(
-            self,
-            MethodKind::Learned {
-                inputs: LearnedInputs::Positions,
-                ..
-            }
-        )
-    }
-
-    /// SPL on descriptors and positions (the paper's, or a robustness-trained one).
-    pub fn is_spl(self) -> bool {
-        matches!(
-            self,
-            MethodKind::Learned {
-                arch: Arch::Spl,
-                inputs: LearnedInputs::Both,
-                ..
-            }
-        )
-    }
-}
-
-/// One method of an experiment: label → stage whose folder holds
-/// `scores.npy` / `matches.csv`.
-#[derive(Clone, Debug)]
-pub struct MethodRef {
-    /// Label in tables and figures.
-    pub label: String,
-    /// The stage folder.
-    pub dir: PathBuf,
-    /// What the method is (front-end, parameters).
-    pub description: String,
-    /// Learned or classical.
-    pub kind: MethodKind,
-}
 
 /// The datasets of the paper (its tables' columns; `spl-eval --dataset`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

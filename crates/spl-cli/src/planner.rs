@@ -2,9 +2,9 @@
 //! determines its outputs (tool hash, typed options, upstream keys, input
 //! hashes). The experiments of [`crate::experiments`] are written with it.
 
-use crate::graph::{Action, Output, Phase, Planned};
+use crate::graph::{Action, MethodRef, Output, Phase, Planned};
 use crate::inputs::TraversalInputs;
-use crate::plan::{read_weights, MethodRef, Plan, WeightsInfo};
+use crate::plan::{read_weights, Plan, WeightsInfo};
 use crate::settings::Settings;
 use crate::stage::{Stage, StageCache};
 use crate::tools::{EvalArgs, MatchArgs, ToolHashes, TrainArgs};

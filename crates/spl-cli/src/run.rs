@@ -4,53 +4,10 @@ use crate::graph::{Action, Phase, Planned};
 use crate::plan::Plan;
 use crate::settings::Settings;
 use crate::stage::{run_logged, run_pool, StageCache};
-use crate::tools::MatchArgs;
+use crate::tools::{localize_cmd, match_cmd};
 use anyhow::Result;
-use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
-
-/// `spl-localize` of `model` on a query's descriptors and positions, into `out`.
-pub(crate) fn localize_cmd(
-    cache: &StageCache,
-    (model, query, positions): (&Path, &Path, &Path),
-    out: &Path,
-    device: &str,
-    threads: &str,
-) -> Result<Command> {
-    let mut c = Command::new(cache.tool("spl-localize")?);
-    c.arg("--model")
-        .arg(model)
-        .arg("--query")
-        .arg(query)
-        .arg("--positions")
-        .arg(positions)
-        .arg("--out")
-        .arg(out)
-        .args(["--device", device, "--threads", threads, "--force"]);
-    Ok(c)
-}
-
-/// `spl-match METHOD OPTIONS` on a reference and a query, into `out`.
-pub(crate) fn match_cmd(
-    cache: &StageCache,
-    args: &MatchArgs,
-    (reference, query): (&Path, &Path),
-    out: &Path,
-    threads: &str,
-) -> Result<Command> {
-    let mut c = Command::new(cache.tool("spl-match")?);
-    c.arg(args.method())
-        .args(args.to_args())
-        .arg("--reference")
-        .arg(reference)
-        .arg("--query")
-        .arg(query)
-        .arg("--out")
-        .arg(out)
-        .args(["--threads", threads, "--force", "--quiet"]);
-    Ok(c)
-}
 
 /// Runs one planned stage (unless cached).
 pub fn run_one(cache: &StageCache, s: &Settings, p: &Planned) -> Result<()> {

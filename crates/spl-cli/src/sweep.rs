@@ -11,8 +11,7 @@
 //! descriptors too, so the classical methods run again on each resampled
 //! query. Ground truth follows the resampling through `query_map.csv`.
 
-use crate::graph::{Action, Output, Phase, Planned};
-use crate::plan::{MethodKind, MethodRef};
+use crate::graph::{Action, MethodKind, MethodRef, Output, Phase, Planned};
 use crate::stage::{Stage, StageCache};
 use crate::tools::{EvalArgs, MatchArgs, ToolHashes};
 use serde_json::json;

@@ -3,10 +3,9 @@
 //! 35,768-frame route.
 
 use crate::graph::TimingInputs;
-use crate::run::{localize_cmd, match_cmd};
 use crate::settings::Settings;
 use crate::stage::{run_logged, StageCache};
-use crate::tools::{Distance, MatchArgs};
+use crate::tools::{localize_cmd, match_cmd, Distance, MatchArgs};
 use anyhow::{bail, Context, Result};
 use serde_json::{json, Value};
 use std::path::Path;

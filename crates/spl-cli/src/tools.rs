@@ -6,8 +6,13 @@
 //!
 //! The stage keys hash `to_args()`, so a change to a builder's output
 //! re-runs the stages it feeds (on purpose: the command changed).
+//! [`localize_cmd`] and [`match_cmd`] make the commands that the stages and
+//! the Table VI timing share.
 
-use std::path::PathBuf;
+use crate::stage::StageCache;
+use anyhow::Result;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 /// The learned architecture (`spl-train --arch`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -341,6 +346,48 @@ pub struct ToolHashes {
     pub eval: String,
     /// Empty when the sweeps are off (spl-perturb is not needed then).
     pub perturb: String,
+}
+
+/// `spl-localize` of `model` on a query's descriptors and positions, into `out`.
+pub fn localize_cmd(
+    cache: &StageCache,
+    (model, query, positions): (&Path, &Path, &Path),
+    out: &Path,
+    device: &str,
+    threads: &str,
+) -> Result<Command> {
+    let mut c = Command::new(cache.tool("spl-localize")?);
+    c.arg("--model")
+        .arg(model)
+        .arg("--query")
+        .arg(query)
+        .arg("--positions")
+        .arg(positions)
+        .arg("--out")
+        .arg(out)
+        .args(["--device", device, "--threads", threads, "--force"]);
+    Ok(c)
+}
+
+/// `spl-match METHOD OPTIONS` on a reference and a query, into `out`.
+pub fn match_cmd(
+    cache: &StageCache,
+    args: &MatchArgs,
+    (reference, query): (&Path, &Path),
+    out: &Path,
+    threads: &str,
+) -> Result<Command> {
+    let mut c = Command::new(cache.tool("spl-match")?);
+    c.arg(args.method())
+        .args(args.to_args())
+        .arg("--reference")
+        .arg(reference)
+        .arg("--query")
+        .arg(query)
+        .arg("--out")
+        .arg(out)
+        .args(["--threads", threads, "--force", "--quiet"]);
+    Ok(c)
 }
 
 #[cfg(test)]

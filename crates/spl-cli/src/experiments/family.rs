@@ -5,9 +5,9 @@
 //! timing). Every dataset file of this folder describes a [`Family`] and
 //! hands it to [`plan`].
 
-use crate::graph::{Action, Output, Phase};
+use crate::graph::{Action, MethodKind, MethodRef, Output, Phase};
 use crate::inputs::TraversalInputs;
-use crate::plan::{Experiment, FrontEnd, MethodKind, MethodRef, PaperDataset, PaperTable};
+use crate::plan::{Experiment, FrontEnd, PaperDataset, PaperTable};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::stage::Stage;

@@ -5,9 +5,9 @@
 
 use super::dataset::DatasetPlan;
 use super::family::{self, Costs, ExtraModel, Family, PairSpec, Pairing, Source, MODELS};
-use crate::graph::{Action, Phase};
+use crate::graph::{Action, MethodKind, Phase};
 use crate::inputs::{load, prepare};
-use crate::plan::{MethodKind, PaperDataset, PaperTable, Skipped};
+use crate::plan::{PaperDataset, PaperTable, Skipped};
 use crate::planner::Planner;
 use crate::sweep;
 use crate::tools::{Arch, Augment, LearnedInputs, TrainArgs};

@@ -6,9 +6,9 @@
 use super::dataset::DatasetPlan;
 use super::family::{self, Classical, Costs, Family, MatchOn, Model, PairSpec, Pairing, Source};
 use super::nordland_gps::gps_disagreement;
-use crate::graph::{Action, Phase, TimingInputs};
+use crate::graph::{Action, MethodKind, Phase, TimingInputs};
 use crate::inputs::{load, prepare};
-use crate::plan::{MethodKind, PaperDataset, PaperTable, Skipped, TimingRun};
+use crate::plan::{PaperDataset, PaperTable, Skipped, TimingRun};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::sweep;
