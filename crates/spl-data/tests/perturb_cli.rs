@@ -3,7 +3,6 @@
 
 use ndarray::Array2;
 use spl_core::perturb::mean_step;
-use spl_data::gardens_point::read_xy_csv;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -35,11 +34,7 @@ fn random_descriptors(n: usize, d: usize, seed: u64) -> Array2<f32> {
 }
 
 fn write_positions(path: &Path, p: &Array2<f64>) {
-    let mut s = String::new();
-    for r in p.rows() {
-        s.push_str(&format!("{},{}\n", r[0], r[1]));
-    }
-    std::fs::write(path, s).unwrap();
+    spl_core::positions::write(path, p.view()).unwrap();
 }
 
 /// A small query: descriptors `q.npy` and positions `q.csv` of a curved route.
@@ -88,8 +83,7 @@ struct Outputs {
 
 fn read_outputs(dir: &Path) -> Outputs {
     let d = spl_core::npy::read_f32_2d(&dir.join("descriptors.npy")).unwrap();
-    let rows = read_xy_csv(&dir.join("positions.csv")).unwrap();
-    let p = Array2::from_shape_fn((rows.len(), 2), |(i, c)| rows[i][c]);
+    let p = spl_core::positions::read(&dir.join("positions.csv")).unwrap();
     let text = std::fs::read_to_string(dir.join("query_map.csv")).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("query,reference"), "query_map header");
@@ -155,6 +149,18 @@ fn fixture_outputs_are_paired_and_recorded() {
     ]);
     assert!(o.status.success(), "{}", text(&o));
     let r = read_outputs(&out);
+    let rec = spl_core::record::RunRecord::from_output(&r.json).expect("a run record");
+    assert_eq!(
+        (rec.tool.as_str(), rec.version.as_str()),
+        ("spl-perturb", env!("CARGO_PKG_VERSION"))
+    );
+    assert_eq!(rec.git_commit, spl_core::record::git_commit());
+    assert_eq!((rec.tch, rec.device), (None, None));
+    assert_eq!(rec.settings["options"]["speed"], "1.6");
+    assert_eq!(rec.settings["options"]["offset"], "-1,2");
+    assert_eq!(rec.settings["options"]["force"], false);
+    assert_eq!(rec.settings["resolved"]["scale"], r.json["scale"]);
+    assert_eq!(r.json["tool"], "spl-perturb");
     let frames = check_paired(&r, &f.d, 80);
     assert!(
         frames.len() > 40 && frames.len() < 60,
@@ -297,18 +303,20 @@ fn seeded_runs_are_identical_and_seeds_differ() {
         let o = args(dir, seed);
         assert!(o.status.success(), "{}", text(&o));
     }
-    for name in [
-        "descriptors.npy",
-        "positions.csv",
-        "query_map.csv",
-        "perturbation.json",
-    ] {
+    for name in ["descriptors.npy", "positions.csv", "query_map.csv"] {
         assert_eq!(
             std::fs::read(a.join(name)).unwrap(),
             std::fs::read(b.join(name)).unwrap(),
             "{name} differs between two runs with one seed"
         );
     }
+    // perturbation.json too, but for its run record (the time, the command line).
+    let without_record = |dir: &Path| {
+        let mut j = read_outputs(dir).json;
+        assert!(j.as_object_mut().unwrap().remove("record").is_some());
+        j
+    };
+    assert_eq!(without_record(&a), without_record(&b));
     assert_ne!(
         std::fs::read(a.join("positions.csv")).unwrap(),
         std::fs::read(c.join("positions.csv")).unwrap()
@@ -526,8 +534,7 @@ fn gardens_point_positions_from_the_mirror() {
         println!("skipped: {} not in the mirror", gp.display());
         return;
     }
-    let rows = read_xy_csv(&gp).unwrap();
-    let p = Array2::from_shape_fn((rows.len(), 2), |(i, c)| rows[i][c]);
+    let p = spl_core::positions::read(&gp).unwrap();
     let n = p.nrows();
     assert_eq!(n, 200);
     let dir = tempfile::tempdir().unwrap();

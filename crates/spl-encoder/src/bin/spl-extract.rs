@@ -25,7 +25,7 @@ struct Args {
     /// Weights manifest (NAME.json beside NAME.safetensors); see models/README.md.
     #[arg(long, env = "SPL_WEIGHTS")]
     weights: Option<PathBuf>,
-    /// Folder of images (jpg, png, bmp, tif, ppm, webp), taken in natural order of names.
+    /// Folder of images (png, jpg, jpeg; hidden files skipped), taken in natural order of names.
     #[arg(long, conflicts_with = "list", required_unless_present = "list")]
     images: Option<PathBuf>,
     /// Text file with one image path per line (relative to the list's folder), in row order.
@@ -88,8 +88,12 @@ fn main() {
 }
 
 fn run() -> Result<()> {
-    let args = Args::parse();
+    let (args, settings) = spl_core::record::parse_args::<Args>();
+    let mut record = spl_core::record::RunRecord::start("spl-extract", env!("CARGO_PKG_VERSION"))
+        .with_settings(settings);
     let (device, rt) = spl_torch::init(args.device, args.threads).map_err(anyhow::Error::msg)?;
+    spl_torch::fill_record(&mut record, &rt);
+    record.resolve("threads", rt.threads);
     eprintln!(
         "spl-extract: device {} (libtorch {}, {} threads), CPU {}",
         rt.device,
@@ -112,8 +116,8 @@ fn run() -> Result<()> {
     };
     resize.check()?;
     let images = match (&args.images, &args.list) {
-        (Some(dir), _) => extract::list_images(dir)?,
-        (None, Some(list)) => extract::read_list(list)?,
+        (Some(dir), _) => spl_core::images::list_images(dir)?,
+        (None, Some(list)) => spl_core::images::read_list(list)?,
         _ => bail!("give --images DIR or --list FILE"),
     };
     // Say when --resize exact squashes the images (their first one stands for all).
@@ -152,6 +156,10 @@ fn run() -> Result<()> {
             loaded.manifest.id, loaded.manifest.description
         );
     }
+    record.resolve("precision", precision.used);
+    record.resolve("precision_reason", &precision.reason);
+    record.resolve("resize", resize);
+    record.resolve("images", images.len());
     let opts = ExtractOptions {
         batch_size: args.batch_size,
         resize,
@@ -160,6 +168,7 @@ fn run() -> Result<()> {
         bayer: args.bayer,
         skip_bad: args.skip_bad,
         force: args.force,
+        record: Some(record),
     };
     let bar = if args.quiet {
         ProgressBar::hidden()
