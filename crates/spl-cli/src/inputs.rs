@@ -3,17 +3,7 @@
 
 use crate::stage::StageCache;
 use anyhow::{Context, Result};
-use std::path::{Path, PathBuf};
-
-/// Writes `x,y` rows (no header) atomically.
-fn write_positions(path: &Path, rows: &ndarray::Array2<f64>) -> Result<()> {
-    let mut s = String::new();
-    for r in rows.rows() {
-        s.push_str(&format!("{},{}\n", r[0], r[1]));
-    }
-    spl_core::write_atomic(path, |w| w.write_all(s.as_bytes()))?;
-    Ok(())
-}
+use std::path::PathBuf;
 
 /// A loaded traversal's inputs on disk.
 pub(crate) struct TraversalInputs {
@@ -62,7 +52,7 @@ fn image_folder(
         ps.iter().map(|p| spl_data::frames::file_name(p)).collect()
     };
     let same = images.iter().all(|p| p.parent() == Some(own.as_path()))
-        && spl_data::frames::list_images(&own).is_ok_and(|l| names(&l) == names(images));
+        && spl_core::images::list_images(&own).is_ok_and(|l| names(&l) == names(images));
     if same {
         return Ok(own);
     }
@@ -117,7 +107,8 @@ pub(crate) fn prepare(
         .root
         .join("inputs")
         .join(format!("{dataset}-{traversal}-positions{suffix}.csv"));
-    write_positions(&path, &pos.data)?;
+    spl_core::positions::write(&path, pos.data.view())
+        .with_context(|| format!("{dataset}/{traversal}: writing its positions for the tools"))?;
     let images_sha = cache.files_sha(&t.images)?;
     let image_dir = image_folder(
         cache,
@@ -166,7 +157,7 @@ mod tests {
             "{}",
             dir.display()
         );
-        let listed = spl_data::frames::list_images(&dir).unwrap();
+        let listed = spl_core::images::list_images(&dir).unwrap();
         let targets: Vec<String> = listed
             .iter()
             .map(|l| std::fs::read_to_string(l).unwrap())
@@ -176,6 +167,6 @@ mod tests {
         // Made once: a second call keeps the folder as it is.
         let again = image_folder(&ws, "d-t", &picked, sha).unwrap();
         assert_eq!(again, dir);
-        assert_eq!(spl_data::frames::list_images(&again).unwrap().len(), 4);
+        assert_eq!(spl_core::images::list_images(&again).unwrap().len(), 4);
     }
 }

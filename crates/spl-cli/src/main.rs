@@ -146,21 +146,19 @@ fn main() {
 }
 
 fn real_main() -> Result<()> {
-    let cli = Cli::parse();
+    let (cli, options) = spl_core::record::parse_args::<Cli>();
     match cli.command {
-        Cmd::Reproduce(a) => reproduce(a),
+        Cmd::Reproduce(a) => reproduce(a, options),
     }
 }
 
-fn reproduce(a: ReproduceArgs) -> Result<()> {
-    let start = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     if let Some(tw) = a.tw_sweep.iter().find(|&&t| t == 0) {
         anyhow::bail!("--tw-sweep {tw}: every TW must be at least 1");
     }
-    let date = spl_cli::utc(start);
+    let mut record = spl_core::record::RunRecord::start("spl reproduce", env!("CARGO_PKG_VERSION"))
+        .with_settings(options);
+    let date = record.started_utc.clone();
     let run = a
         .run
         .clone()
@@ -261,6 +259,13 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
         wall_s: cache.start.elapsed().as_secs_f64(),
     };
     let path = spl_cli::report::write(&cache, &s, &plan, &run_dir, &info)?;
+    // What ran, resolved: the run record beside the report.
+    record.resolve("settings", &s);
+    record.resolve("weights", &plan.weights.line());
+    let record_path = run_dir.join("record.json");
+    let bytes = serde_json::to_vec_pretty(&record.to_value())?;
+    spl_core::write_atomic(&record_path, |w| w.write_all(&bytes))
+        .with_context(|| format!("writing {}", record_path.display()))?;
     result?;
     cache.say(&format!("report: {}", path.display()));
     Ok(())

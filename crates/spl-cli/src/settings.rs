@@ -1,9 +1,10 @@
 //! The settings of a reproduction run: the `spl reproduce` options, resolved.
 
+use serde::Serialize;
 use std::path::PathBuf;
 
 /// Settings of a reproduction run (the CLI's options, resolved).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize)]
 pub struct Settings {
     /// Encoder weights manifest.
     pub weights: PathBuf,

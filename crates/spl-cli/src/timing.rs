@@ -131,16 +131,16 @@ pub(crate) fn synthetic(
         spl_core::npy::write_f32(&rd, &r)?;
         let q = r.mapv(|v| v + 0.1 * (rng.gen::<f32>() - 0.5));
         spl_core::npy::write_f32(&qd, &q)?;
-        let mut text = String::new();
-        for k in 0..frames {
+        // A widening spiral.
+        let xy = ndarray::Array2::from_shape_fn((frames, 2), |(k, c)| {
             let a = k as f64 / frames as f64 * 6.0;
-            text.push_str(&format!(
-                "{},{}\n",
-                a.cos() * (1.0 + a),
+            if c == 0 {
+                a.cos() * (1.0 + a)
+            } else {
                 a.sin() * (1.0 + a)
-            ));
-        }
-        spl_core::write_atomic(&pos, |w| w.write_all(text.as_bytes()))?;
+            }
+        });
+        spl_core::positions::write(&pos, xy.view())?;
     }
     // A model with one class per window; one epoch of training (not timed:
     // Table VI is deployment time).
