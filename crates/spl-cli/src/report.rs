@@ -410,7 +410,7 @@ pub fn write(
     }
 
     // ---------------------------------------------------------------- sweeps
-    crate::sweep::write_section(ws, &plan.sweeps, run_dir, &mut o)?;
+    crate::sweep_report::write_section(ws, &plan.sweeps, run_dir, &mut o)?;
 
     // ---------------------------------------------------------------- Table VI
     let timing: Vec<Value> = plan
