@@ -9,7 +9,7 @@
 
 use crate::error::{Error, Result};
 use crate::io::Point;
-use crate::report::Report;
+use crate::report::{Experiment, InputFile, Outputs, Provenance, Report};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -294,6 +294,37 @@ pub fn render(chart: &LineChart, name: &Path) -> Result<Rendered> {
     )
     .map_err(plot_err)?;
     Ok(Rendered { png, svg })
+}
+
+/// Writes a rendered chart as `STEM.png` and `STEM.svg` into `out`
+/// (created when missing); returns the paths written. Without `force`,
+/// refuses (before writing anything) when either exists.
+pub fn write_chart(chart: &LineChart, out: &Path, stem: &str, force: bool) -> Result<Vec<PathBuf>> {
+    let r = render(chart, &out.join(stem))?;
+    let mut files = Outputs::default();
+    files.add(out.join(format!("{stem}.png")), r.png);
+    files.add(out.join(format!("{stem}.svg")), r.svg);
+    files.write(force)?;
+    Ok(files.paths().map(Path::to_path_buf).collect())
+}
+
+/// Caption lines of a figure drawn from a points CSV (`spl-eval plot-tw`,
+/// `plot-latency`, `plot-sweep`): `captions`, then the CSV's path and
+/// SHA-256, then this library's version and commit.
+pub fn points_caption(points: &Path, captions: &[String]) -> Result<Vec<String>> {
+    let input = InputFile::hash("", "points", points)?;
+    let mut caption = captions.to_vec();
+    caption.push(format!(
+        "points: {} sha256:{}",
+        input.path,
+        &input.sha256[..12]
+    ));
+    caption.push(format!(
+        "spl-eval {} ({})",
+        env!("CARGO_PKG_VERSION"),
+        Provenance::new(vec![], vec![], Experiment::default()).git_commit
+    ));
+    Ok(caption)
 }
 
 /// Caption lines naming the convention, the experiment, the queries and the inputs.

@@ -8,7 +8,7 @@ use crate::report::Report;
 use std::fmt::Write as _;
 
 /// A paper number as printed there (up to two decimals, no trailing zeros).
-fn paper_num(v: f64) -> String {
+pub fn paper_num(v: f64) -> String {
     let s = format!("{:.2}", v);
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }

@@ -7,8 +7,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use spl_core::{Matches, RunFrames, ScoreMatrix};
 use spl_eval::{
-    io, plot, report, strip, tables, Convention, Coordinates, EvalSettings, Experiment,
-    GroundTruth, InputFile, MethodInput, Outputs, Provenance, QuerySelection, QueryToReference,
+    io, plot, strip, tables, Convention, Coordinates, EvalSettings, Experiment, GroundTruth,
+    InputFile, MethodInput, Outputs, Provenance, QuerySelection, QueryToReference,
     RecallDenominator, Report, Thresholds,
 };
 use std::path::{Path, PathBuf};
@@ -646,30 +646,13 @@ fn points_and_caption(
     captions: &[String],
 ) -> Result<(Vec<io::Point>, Vec<String>)> {
     let points = io::read_points(path, x).with_context(|| format!("reading {}", path.display()))?;
-    let input = InputFile::hash("", "points", path)?;
-    let mut caption = captions.to_vec();
-    caption.push(format!(
-        "points: {} sha256:{}",
-        input.path,
-        &input.sha256[..12]
-    ));
-    caption.push(format!(
-        "spl-eval {} ({})",
-        env!("CARGO_PKG_VERSION"),
-        report::Provenance::new(vec![], vec![], Experiment::default()).git_commit
-    ));
+    let caption = plot::points_caption(path, captions)?;
     Ok((points, caption))
 }
 
 /// Renders one chart as STEM.png / STEM.svg into `common.out`.
 fn write_chart(common: &CommonArgs, stem: &str, chart: &plot::LineChart) -> Result<()> {
-    let out = &common.out;
-    let r = plot::render(chart, &out.join(stem))?;
-    let mut files = Outputs::default();
-    let mut names = Vec::new();
-    add_figure(&mut files, &mut names, out, stem, r);
-    files.write(common.force)?;
-    for p in files.paths() {
+    for p in plot::write_chart(chart, &common.out, stem, common.force)? {
         println!("{}", p.display());
     }
     Ok(())
