@@ -21,7 +21,6 @@ pub mod report;
 pub mod run;
 pub mod stage;
 pub mod sweep;
-mod sweep_report;
 
 /// UTC date-time `YYYY-MM-DDTHH:MM:SSZ` of a Unix time (civil-from-days).
 pub fn utc(unix: u64) -> String {

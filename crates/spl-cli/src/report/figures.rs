@@ -1,0 +1,203 @@
+//! The figures section: each experiment's figures and method list, and the
+//! AUC-against-latency figure.
+
+use super::draw::{self, Chart, Failure, Figure};
+use super::format::{copy_figure, method, Evaluated};
+use super::select;
+use serde_json::Value;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// `## Figures`, then per experiment its front-end, training, queries and
+/// ground truth, the evaluation's figures (copied into `figures/`) and its
+/// methods.
+pub(super) fn experiments(o: &mut String, all: &[Evaluated], run_dir: &Path) {
+    let _ = writeln!(o, "## Figures\n");
+    for (e, r) in all {
+        let _ = writeln!(o, "### {}\n", e.title);
+        let _ = writeln!(o, "Front-end: {}. Training: {}.\n", e.front_end, e.training);
+        if let Some(r) = r {
+            let _ = writeln!(
+                o,
+                "Queries: {}. Ground truth: {}.\n",
+                r.evaluation.queries.describe(),
+                r.ground_truth_line()
+            );
+        } else {
+            let _ = writeln!(
+                o,
+                "**Evaluation missing** ({}).\n",
+                e.eval.path("metrics.json").display()
+            );
+        }
+        for (f, cap) in [
+            ("pr.png", "precision–recall"),
+            ("auc_vs_tolerance.png", "AUC against tolerance"),
+            (
+                "strip.png",
+                "top-1 match of 10 evenly spaced queries (green correct, red wrong)",
+            ),
+        ] {
+            if let Some(rel) = copy_figure(&e.eval.path(f), run_dir, &format!("{}-{f}", e.id)) {
+                let _ = writeln!(o, "![{} — {cap}]({rel})\n", e.title);
+            }
+        }
+        let _ = writeln!(o, "Methods:\n");
+        for m in &e.methods {
+            let _ = writeln!(o, "- **{}**: {}", m.label, m.description);
+        }
+        let _ = writeln!(o);
+    }
+}
+
+/// The points of the latency figure, `method,latency_s,auc` lines: Table
+/// VI's Nordland CPU seconds beside the same methods' AUC.
+fn latency_points(all: &[Evaluated], timings: &[Value]) -> Vec<String> {
+    let mut points = Vec::new();
+    for (_, r) in all.iter().filter(|(e, _)| select::is_latency_experiment(e)) {
+        for row in timings
+            .iter()
+            .flat_map(|t| t["rows"].as_array().into_iter().flatten())
+        {
+            let Some(label) = select::latency_label(row) else {
+                continue;
+            };
+            if let (Some(m), Some(sec)) = (method(r, label), row["seconds"].as_f64()) {
+                points.push(format!("{label},{sec},{}", m.auc));
+            }
+        }
+    }
+    points
+}
+
+/// AUC against deployment latency (the paper's Fig. 1), `figures/latency/`;
+/// nothing when Table VI has no Nordland CPU row. A figure that cannot be
+/// drawn is said so and added to `failed`.
+pub(super) fn latency(
+    o: &mut String,
+    tolerance: usize,
+    all: &[Evaluated],
+    timings: &[Value],
+    run_dir: &Path,
+    failed: &mut Vec<Failure>,
+) {
+    let points = latency_points(all, timings);
+    if points.is_empty() {
+        return;
+    }
+    let f = Figure {
+        chart: Chart::Latency,
+        csv: run_dir.join("figures/latency.csv"),
+        points: format!("method,latency_s,auc\n{}\n", points.join("\n")),
+        caption: vec![format!("Nordland 64×32 summer→winter, 3,576 frames, AUC at ±{tolerance} frames; pixel descriptors (no CNN); CPU, this machine")],
+        out: run_dir.join("figures/latency"),
+        stem: "auc_vs_latency",
+    };
+    let png = "figures/latency/auc_vs_latency.png";
+    let _ = writeln!(
+        o,
+        "### AUC against deployment latency (paper Fig. 1 shape)\n"
+    );
+    match draw::draw_or_record(&f, png, failed) {
+        Ok(()) => {
+            let _ = writeln!(o, "![latency]({png})\n");
+        }
+        Err(reason) => {
+            let _ = writeln!(
+                o,
+                "Figure {png} not drawn: {reason}; points in `figures/latency.csv`.\n"
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::fixtures;
+    use serde_json::json;
+
+    fn timings(spl_seconds: f64) -> Vec<Value> {
+        vec![json!({ "rows": [
+            { "method": "SPL", "frames": 3576, "device": "cpu", "seconds": spl_seconds },
+            { "method": "SPL", "frames": 35768, "device": "cpu", "seconds": 60.0 },
+        ]})]
+    }
+
+    fn nordland() -> Vec<Evaluated> {
+        vec![(
+            fixtures::experiment("nordland-summer-winter", "nordland", None),
+            Some(fixtures::report(&["SPL"])),
+        )]
+    }
+
+    #[test]
+    fn a_latency_figure_that_cannot_be_drawn_is_reported_and_recorded() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut o = String::new();
+        let mut failed = Vec::new();
+        // A latency of 0 s has no place on the log axis.
+        latency(
+            &mut o,
+            2,
+            &nordland(),
+            &timings(0.0),
+            tmp.path(),
+            &mut failed,
+        );
+        assert_eq!(failed.len(), 1, "{o}");
+        assert_eq!(failed[0].figure, "figures/latency/auc_vs_latency.png");
+        assert!(
+            o.contains("Figure figures/latency/auc_vs_latency.png not drawn: "),
+            "{o}"
+        );
+        assert!(!o.contains("![latency]"), "{o}");
+        // The points are kept.
+        let csv = std::fs::read_to_string(tmp.path().join("figures/latency.csv")).unwrap();
+        assert_eq!(csv, "method,latency_s,auc\nSPL,0,1\n");
+    }
+
+    #[test]
+    fn no_nordland_cpu_timing_draws_no_latency_figure() {
+        let mut o = String::new();
+        let mut failed = Vec::new();
+        let no_rows = vec![json!({ "rows": [] })];
+        latency(
+            &mut o,
+            2,
+            &nordland(),
+            &no_rows,
+            Path::new("/nonexistent"),
+            &mut failed,
+        );
+        assert!(o.is_empty() && failed.is_empty(), "{o}");
+    }
+
+    #[test]
+    fn a_drawn_latency_figure_is_linked() {
+        if spl_eval::plot::find_font(None).is_err() {
+            eprintln!("no font on this machine: drawing not tested");
+            return;
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        let mut o = String::new();
+        let mut failed = Vec::new();
+        latency(
+            &mut o,
+            2,
+            &nordland(),
+            &timings(5.0),
+            tmp.path(),
+            &mut failed,
+        );
+        assert!(failed.is_empty(), "{failed:?}");
+        assert!(
+            o.ends_with("![latency](figures/latency/auc_vs_latency.png)\n\n"),
+            "{o}"
+        );
+        assert!(tmp
+            .path()
+            .join("figures/latency/auc_vs_latency.png")
+            .is_file());
+    }
+}

@@ -1,0 +1,87 @@
+//! Small experiments, settings and evaluations for the sections' tests.
+
+use crate::plan::{Experiment, Settings};
+use crate::stage::Workspace;
+use ndarray::Array2;
+use spl_eval::{MethodInput, Report};
+
+/// An experiment of `dataset` with no methods, its evaluation stage under a
+/// cache that does not exist.
+pub(super) fn experiment(id: &str, dataset: &str, metres: Option<f64>) -> Experiment {
+    let ws = Workspace::new("/nonexistent".into(), "/nonexistent/cache".into());
+    Experiment {
+        id: id.into(),
+        dataset: dataset.into(),
+        reference: "reference".into(),
+        query: "query".into(),
+        title: id.into(),
+        methods: Vec::new(),
+        eval: ws.stage("eval", serde_json::json!({ "id": id })),
+        front_end: "VGG16-NetVLAD".into(),
+        training: String::new(),
+        metres,
+    }
+}
+
+/// Settings of a one-epoch run at TW 10, ±2 frames.
+pub(super) fn settings() -> Settings {
+    Settings {
+        weights: "w.json".into(),
+        tw: 10,
+        gp_epochs: 1,
+        nordland_epochs: 1,
+        nordland_batch: None,
+        large_epochs: 1,
+        tolerance: 2,
+        jobs: 1,
+        threads_per_job: 1,
+        device: "cpu".into(),
+        precision: "fp32".into(),
+        full: false,
+        gardens_point: false,
+        nordland: false,
+        oxford: false,
+        st_lucia: true,
+        timing: false,
+        sweeps: false,
+        tw_sweep: Vec::new(),
+    }
+}
+
+/// An evaluation of up to three methods on 10 reference and 10 query
+/// places 10 m apart, correct within 20 m: the first always right, the
+/// second one place (10 m) off, the third at least 30 m off.
+pub(super) fn report(labels: &[&str]) -> Report {
+    let pos = Array2::from_shape_fn((10, 2), |(i, c)| if c == 0 { 10.0 * i as f64 } else { 0.0 });
+    let gt = spl_eval::GroundTruth::positions(
+        pos.clone(),
+        pos,
+        20.0,
+        spl_eval::Coordinates::PlanarMetres,
+    )
+    .unwrap();
+    let methods: Vec<MethodInput> =
+        labels
+            .iter()
+            .enumerate()
+            .map(|(k, l)| {
+                // Right; one place (10 m) back; three or more places on (≥ 30 m).
+                let best = |q: usize| [q, q.saturating_sub(1), (q + 3) % 10][k];
+                let s = Array2::from_shape_fn((10, 10), |(r, q)| {
+                    if r == best(q) {
+                        1.0 + q as f32
+                    } else {
+                        0.0
+                    }
+                });
+                MethodInput::new(l, Some(spl_core::ScoreMatrix::new(s)), None).unwrap()
+            })
+            .collect();
+    let settings = spl_eval::EvalSettings::paper(&gt);
+    let evaluation =
+        spl_eval::evaluate(&methods, &gt, &spl_eval::QuerySelection::All, &settings).unwrap();
+    Report {
+        provenance: spl_eval::Provenance::new(Vec::new(), Vec::new(), Default::default()),
+        evaluation,
+    }
+}

@@ -1,0 +1,99 @@
+//! The report's head: title and run line, weights, data, settings.
+
+use super::select;
+use crate::plan::{Plan, Settings};
+use std::fmt::Write as _;
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
+fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// The title, and the run line: run, date, command, machine, commit, and
+/// the seconds this invocation took.
+pub(super) fn title(o: &mut String, run: &str, date: &str, command: &str, wall_s: f64) {
+    let _ = writeln!(o, "# Sequential Place Learning — reproduction report\n");
+    let _ = writeln!(
+        o,
+        "Run `{}`, {} · `{}` · {} ({} logical cores) · git {} · this invocation took {:.1} min (stages reused from the cache count 0).\n",
+        run,
+        date,
+        command,
+        cpu_model(),
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        git_commit(),
+        wall_s / 60.0
+    );
+}
+
+/// Which weights made the CNN numbers, and whether they are the paper's.
+pub(super) fn weights(o: &mut String, plan: &Plan) {
+    if plan.weights.id.is_empty() {
+        let _ = writeln!(
+            o,
+            "**Weights**: none used (no CNN experiment in this run).\n"
+        );
+        return;
+    }
+    let mut netvlad: Vec<&str> = Vec::new();
+    for e in &plan.experiments {
+        let name = select::dataset_name(&e.dataset);
+        if select::is_netvlad(e) && !netvlad.contains(&name) {
+            netvlad.push(name);
+        }
+    }
+    let _ = writeln!(
+        o,
+        "**Weights** (every {} number): {} — {}{}\n",
+        if netvlad.len() > 1 {
+            format!("NetVLAD-front-end ({})", netvlad.join(", "))
+        } else {
+            netvlad
+                .first()
+                .copied()
+                .unwrap_or("Gardens Point")
+                .to_string()
+        },
+        plan.weights.line(),
+        plan.weights.description,
+        if plan.weights.paper {
+            ""
+        } else {
+            " **These are not the paper's weights** (NetVLAD + WPCA trained on Pittsburgh 30k), so the front-end is weaker and every number below differs from the paper's for that reason first."
+        }
+    );
+}
+
+/// The data's provenance, a line per dataset.
+pub(super) fn data(o: &mut String, plan: &Plan) {
+    let _ = writeln!(o, "**Data**:\n");
+    for d in &plan.data {
+        let _ = writeln!(o, "- {d}");
+    }
+}
+
+/// The settings every table shares.
+pub(super) fn settings(o: &mut String, s: &Settings) {
+    let _ = writeln!(
+        o,
+        "\n**Settings**: TW {} for SPL/BL and the sequence length of SeqSLAM (ds), HMM and ABLE (Delta Descriptors: L 16, its default); single-tolerance metrics (Tables IV, V) at ±{} frames; Table III at ±2/10/50 frames; evaluation exactly as SPEC §5 (single best match per query, every distinct score a threshold, recall over queries with a true match); every method of an experiment is evaluated on the same query set (the queries every method can match, listed per experiment below); {} parallel jobs × {} threads; device `{}`.\n",
+        s.tw, s.tolerance, s.jobs, s.threads_per_job, s.device
+    );
+}

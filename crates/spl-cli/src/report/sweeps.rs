@@ -1,0 +1,180 @@
+//! The query-perturbation sweeps: a table per sweep, the level at which SPL
+//! stops beating the best classical method, and the figures.
+
+use super::draw::{self, Chart, Failure, Figure};
+use super::format::{all_labels, auc_at, pct_or_dash};
+use super::select;
+use crate::sweep::Sweep;
+use spl_eval::Report;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The tolerances the sweeps report (issue 7: 2 and 10 frames).
+const TOLERANCES: [usize; 2] = [2, 10];
+
+/// The sweeps' section (nothing when no sweep was planned); the figures go
+/// to `figures/sweeps/`, and a figure that cannot be drawn is said so in
+/// the report and added to `failed`.
+pub(super) fn section(o: &mut String, sweeps: &[Sweep], run_dir: &Path, failed: &mut Vec<Failure>) {
+    if sweeps.is_empty() {
+        return;
+    }
+    let _ = writeln!(o, "## Positional input: noise, drift and speed changes\n");
+    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
+    for sw in sweeps {
+        sweep(o, sw, run_dir, failed);
+    }
+}
+
+/// One sweep's table, verdicts and figures.
+fn sweep(o: &mut String, sw: &Sweep, run_dir: &Path, failed: &mut Vec<Failure>) {
+    let reports: Vec<(f64, Option<Report>)> = sw
+        .points
+        .iter()
+        .map(|(l, st)| (*l, Report::read_json(&st.path("metrics.json")).ok()))
+        .collect();
+    let labels = all_labels(reports.iter().map(|(_, r)| r));
+    let _ = writeln!(o, "### {} — {}\n", sw.title, sw.kind.x_label);
+    let _ = writeln!(o, "Levels: {}.\n", sw.kind.describe());
+    if labels.is_empty() {
+        let _ = writeln!(
+            o,
+            "**Evaluations missing** (no metrics.json under the sweep's stages).\n"
+        );
+        return;
+    }
+    let _ = write!(o, "| Method |");
+    for (l, _) in &reports {
+        let _ = write!(o, " {} = {l} |", sw.kind.key);
+    }
+    let _ = writeln!(o, "\n|---|{}", "---|".repeat(reports.len()));
+    for label in &labels {
+        let _ = write!(o, "| {label} |");
+        for (_, r) in &reports {
+            let cell = match r {
+                Some(r) => TOLERANCES
+                    .iter()
+                    .map(|&t| pct_or_dash(auc_at(r, label, t)))
+                    .collect::<Vec<_>>()
+                    .join(" / "),
+                None => "missing".into(),
+            };
+            let _ = write!(o, " {cell} |");
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o);
+    for learned in labels.iter().filter(|l| select::is_learned_spl(l)) {
+        for &t in &TOLERANCES {
+            let _ = writeln!(
+                o,
+                "- **{learned}**, ±{t} frames: {}.",
+                verdict(sw, &reports, learned, t)
+                    .map(|v| format!("no longer beats the best classical method {v}"))
+                    .unwrap_or_else(
+                        || "beats the best classical method at every level swept".into()
+                    )
+            );
+        }
+    }
+    let _ = writeln!(o);
+    for &t in &TOLERANCES {
+        figure(o, sw, &reports, &labels, t, run_dir, failed);
+    }
+}
+
+/// The first level at which `learned` is no better than the best classical
+/// method at ±`t` frames, with both numbers; `None` when it beats it at
+/// every level.
+fn verdict(
+    sw: &Sweep,
+    reports: &[(f64, Option<Report>)],
+    learned: &str,
+    t: usize,
+) -> Option<String> {
+    for (level, r) in reports {
+        let Some(r) = r else { continue };
+        let best = sw
+            .classical
+            .iter()
+            .filter_map(|c| auc_at(r, c, t).map(|v| (v, c)))
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        if let (Some(v), Some((b, c))) = (auc_at(r, learned, t), best) {
+            if v <= b {
+                return Some(format!(
+                    "from {} = {level} ({} {} ≤ {} {})",
+                    sw.kind.key,
+                    learned,
+                    pct_or_dash(Some(v)),
+                    c,
+                    pct_or_dash(Some(b))
+                ));
+            }
+        }
+    }
+    None
+}
+
+/// The sweep's figure at ±`t` frames and the link to its points.
+fn figure(
+    o: &mut String,
+    sw: &Sweep,
+    reports: &[(f64, Option<Report>)],
+    labels: &[String],
+    t: usize,
+    run_dir: &Path,
+    failed: &mut Vec<Failure>,
+) {
+    let stem = format!("{}-{}-tol{t}", sw.id, sw.kind.key);
+    let mut csv = format!("method,{},auc\n", sw.kind.key);
+    for label in labels {
+        for (level, r) in reports {
+            if let Some(v) = r.as_ref().and_then(|r| auc_at(r, label, t)) {
+                csv.push_str(&format!("{label},{level},{v}\n"));
+            }
+        }
+    }
+    let fig_dir = run_dir.join("figures").join("sweeps");
+    let title = format!("{}: AUC at ±{t} frames", sw.title);
+    let f = Figure {
+        chart: Chart::Level {
+            x_column: sw.kind.key,
+            title: &title,
+            x_label: &sw.kind.x_label,
+        },
+        csv: fig_dir.join(format!("{stem}.csv")),
+        points: csv,
+        caption: vec![format!("levels: {}", sw.kind.describe())],
+        out: fig_dir,
+        stem: &stem,
+    };
+    match draw::draw_or_record(&f, &format!("figures/sweeps/{stem}.png"), failed) {
+        Ok(()) => {
+            let _ = writeln!(
+                o,
+                "![{} — AUC at ±{t} frames against {}](figures/sweeps/{stem}.png)\n",
+                sw.title, sw.kind.key
+            );
+        }
+        Err(reason) => {
+            let _ = writeln!(o, "Figure {stem} not drawn: {reason}\n");
+        }
+    }
+    let _ = writeln!(
+        o,
+        "Points: [figures/sweeps/{stem}.csv](figures/sweeps/{stem}.csv)\n"
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn no_sweep_writes_nothing() {
+        let mut o = String::new();
+        let mut failed = Vec::new();
+        section(&mut o, &[], Path::new("/nonexistent"), &mut failed);
+        assert!(o.is_empty() && failed.is_empty(), "{o}");
+    }
+}
