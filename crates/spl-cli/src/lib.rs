@@ -30,6 +30,5 @@ pub mod run;
 pub mod settings;
 pub mod stage;
 pub mod sweep;
-mod sweep_report;
 mod timing;
 pub mod tools;

@@ -261,7 +261,7 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     let path = spl_cli::report::write(&cache, &s, &plan, &run_dir, &info)?;
     // What ran, resolved: the run record beside the report.
     record.resolve("settings", &s);
-    record.resolve("weights", &plan.weights.line());
+    record.resolve("weights", plan.weights.line());
     let record_path = run_dir.join("record.json");
     let bytes = serde_json::to_vec_pretty(&record.to_value())?;
     spl_core::write_atomic(&record_path, |w| w.write_all(&bytes))
