@@ -61,7 +61,7 @@ pub enum MatrixKind {
 
 /// Where the frames come from.
 #[derive(Debug, Clone)]
-pub enum Inputs {
+pub enum MatchInputs {
     /// Two traversals, each a descriptor `.npy` `[frames × dim]` or a folder of
     /// images (pixel front-end).
     Traversals { reference: PathBuf, query: PathBuf },
@@ -73,7 +73,7 @@ pub enum Inputs {
 #[derive(Debug, Clone)]
 pub struct RunConfig {
     pub method: MethodSpec,
-    pub inputs: Inputs,
+    pub inputs: MatchInputs,
     pub pixel: PixelParams,
     pub out: PathBuf,
     pub force: bool,
@@ -282,13 +282,13 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     let method = cfg.method.check(cfg.progress.clone())?;
     let pixel = cfg.pixel.check()?;
     check_outputs(&cfg.out, cfg.force)?;
-    if let Inputs::Matrix { kind, .. } = &cfg.inputs {
+    if let MatchInputs::Matrix { kind, .. } = &cfg.inputs {
         check_matrix_input(&method, *kind)?;
     }
     let matcher = method.matcher();
 
     let (output, inputs_record, frames, load_s) = match &cfg.inputs {
-        Inputs::Traversals { reference, query } => {
+        MatchInputs::Traversals { reference, query } => {
             let r = load_traversal(reference, &pixel)?;
             let q = load_traversal(query, &pixel)?;
             let load_s = t0.elapsed().as_secs_f64();
@@ -304,7 +304,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
                 load_s,
             )
         }
-        Inputs::Matrix { path, kind } => {
+        MatchInputs::Matrix { path, kind } => {
             let d = spl_core::npy::read_f32_2d(path)?;
             let load_s = t0.elapsed().as_secs_f64();
             let t = Instant::now();
@@ -328,7 +328,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
 
     let (n_ref, n_q) = output.scores.scores.dim();
     let matched = output.matches.best.iter().filter(|m| m.is_some()).count();
-    let uses_pixels = matches!(&cfg.inputs, Inputs::Traversals { reference, query }
+    let uses_pixels = matches!(&cfg.inputs, MatchInputs::Traversals { reference, query }
         if reference.is_dir() || query.is_dir());
     let mut sidecar = json!({
         "method": matcher.name(),

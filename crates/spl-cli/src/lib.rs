@@ -9,11 +9,11 @@
 //! ([`graph`]), each carrying its tool's typed options ([`tools`])) is built
 //! by [`experiments`], one file per dataset, before anything runs, which
 //! gives `--dry-run`; [`run`] executes it phase by phase on a pool of jobs;
-//! [`report`] writes the paper-shaped tables.
+//! [`run_report`] writes the paper-shaped tables (`REPORT.md`).
 //!
 //! Layering (no file imports one above it): `settings`, `stage`, `tools` →
 //! `graph` → `plan`, `inputs` → `planner`, `sweep` → `experiments` →
-//! `run`, `timing` → `report`.
+//! `run`, `timing` → `run_report`.
 //!
 //! It depends on `spl-core`, `spl-data` (loaders), `spl-baselines` (the pixel
 //! front-end) and `spl-eval` (the paper's numbers, metrics files); it must
@@ -25,8 +25,8 @@ mod inputs;
 pub mod pixels;
 pub mod plan;
 mod planner;
-pub mod report;
 pub mod run;
+pub mod run_report;
 pub mod settings;
 pub mod stage;
 pub mod sweep;

@@ -252,13 +252,13 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     let result = spl_cli::run::run_plan(&cache, &s, &plan);
     let run_dir = a.out.join(&run);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
-    let info = spl_cli::report::RunInfo {
+    let info = spl_cli::run_report::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         run: run.clone(),
         date,
         wall_s: cache.start.elapsed().as_secs_f64(),
     };
-    let path = spl_cli::report::write(&cache, &s, &plan, &run_dir, &info)?;
+    let report = spl_cli::run_report::write(&cache, &s, &plan, &run_dir, &info);
     // What ran, resolved: the run record beside the report.
     record.resolve("settings", &s);
     record.resolve("weights", plan.weights.line());
@@ -266,7 +266,17 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     let bytes = serde_json::to_vec_pretty(&record.to_value())?;
     spl_core::write_atomic(&record_path, |w| w.write_all(&bytes))
         .with_context(|| format!("writing {}", record_path.display()))?;
-    result?;
+    // A failed stage is the error to show; a report that could not be
+    // written (or lacks a figure) is said beside it.
+    let path = match (result, report) {
+        (Ok(()), report) => report?,
+        (Err(stages), Ok(path)) => {
+            return Err(stages.context(format!("the report of what finished: {}", path.display())))
+        }
+        (Err(stages), Err(report)) => {
+            return Err(stages.context(format!("and the report: {report:#}")));
+        }
+    };
     cache.say(&format!("report: {}", path.display()));
     Ok(())
 }

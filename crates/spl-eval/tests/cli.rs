@@ -469,7 +469,7 @@ fn a_label_given_twice_is_an_error_naming_both_paths() {
 /// Rows taken as frames gave 4 of 9.
 #[test]
 fn skipped_frames_travel_from_the_sidecar_through_spl_match_to_the_evaluation() {
-    use spl_baselines::run::{run as spl_match, Inputs, MethodSpec, RunConfig};
+    use spl_baselines::run::{run as spl_match, MatchInputs, MethodSpec, RunConfig};
     let d = tempfile::tempdir().unwrap();
     let dir = d.path();
     let r = Array2::from_shape_fn((10, 8), |(i, j)| {
@@ -498,7 +498,7 @@ fn skipped_frames_travel_from_the_sidecar_through_spl_match_to_the_evaluation() 
     std::fs::write(dir.join("query.json"), sidecar.to_string()).unwrap();
     let cfg = RunConfig {
         method: MethodSpec::Pairwise(spl_baselines::PairwiseParams::new()),
-        inputs: Inputs::Traversals {
+        inputs: MatchInputs::Traversals {
             reference: dir.join("ref.npy"),
             query: dir.join("query.npy"),
         },

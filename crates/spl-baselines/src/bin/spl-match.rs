@@ -6,7 +6,7 @@
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use spl_baselines::run::{run, Inputs, MatrixKind, MethodSpec, RunConfig};
+use spl_baselines::run::{run, MatchInputs, MatrixKind, MethodSpec, RunConfig};
 use spl_baselines::{
     AbleDistance, AbleParams, DeltaParams, Difference, HmmParams, Metric, OprOutput, OprParams,
     PairwiseParams, PixelParams, SearchWindow, SeqSlamParams,
@@ -306,11 +306,11 @@ fn real_main() -> Result<()> {
             .context("setting up the worker threads")?;
     }
     let inputs = match (common.matrix, common.reference, common.query) {
-        (Some(path), _, _) => Inputs::Matrix {
+        (Some(path), _, _) => MatchInputs::Matrix {
             path,
             kind: common.matrix_kind,
         },
-        (None, Some(reference), Some(query)) => Inputs::Traversals { reference, query },
+        (None, Some(reference), Some(query)) => MatchInputs::Traversals { reference, query },
         _ => anyhow::bail!("give --reference and --query, or --matrix"),
     };
     let bar = (!common.quiet).then(|| {

@@ -123,7 +123,7 @@ pub(super) fn latency(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::fixtures;
+    use crate::run_report::fixtures;
     use serde_json::json;
 
     /// The Nordland timing (its SPL row at `spl_seconds`) and a synthetic

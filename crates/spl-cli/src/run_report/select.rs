@@ -122,7 +122,7 @@ pub(super) fn paper_deployment_time(method: &str, frames: u64) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::fixtures;
+    use crate::run_report::fixtures;
 
     #[test]
     fn kinds_decide_ablations_and_robust_spl_is_learned_spl() {

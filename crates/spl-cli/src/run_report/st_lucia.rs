@@ -73,7 +73,7 @@ pub(super) fn section(o: &mut String, s: &Settings, rs: &[Evaluated]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::fixtures;
+    use crate::run_report::fixtures;
 
     #[test]
     fn st_lucia_section_shows_ours_at_twenty_metres_beside_the_papers() {
