@@ -219,6 +219,39 @@ pub(crate) struct Family {
     pub costs: Costs,
 }
 
+impl Family {
+    /// A family on the CNN front-end with the paper's four learned models
+    /// and the classical methods on its descriptors, trained as the datasets
+    /// beyond the mirror are (`--large-epochs`, full batch), judged by frame;
+    /// a dataset sets what differs.
+    pub fn cnn(
+        tag: &str,
+        dataset: PaperDataset,
+        traversals: Vec<(String, TraversalInputs)>,
+        references: Vec<String>,
+        pairs: Vec<PairSpec>,
+        s: &Settings,
+    ) -> Self {
+        Family {
+            tag: tag.into(),
+            dataset,
+            traversals,
+            references,
+            pairs,
+            source: Source::Cnn { bayer: None },
+            models: MODELS.to_vec(),
+            describe: describe_cnn_model,
+            classical: classical_on_cnn(s.tw),
+            extra: Vec::new(),
+            epochs: s.large_epochs,
+            batch: None,
+            metres: None,
+            training: super::dataset::training_beyond(s, None),
+            costs: Costs::BY_FRAMES,
+        }
+    }
+}
+
 /// The CNN families' learned-method description.
 pub(crate) fn describe_cnn_model(s: &Settings, pair: &PairSpec, m: &Model) -> String {
     format!(
@@ -421,9 +454,34 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
     Ok(())
 }
 
+/// Plans the query-perturbation sweeps of a pair: `learned` models against
+/// the pair's classical methods marked `in_sweeps`, at the levels of `kinds`.
+pub(crate) fn plan_sweeps(
+    p: &mut Planner,
+    c: &Pairing,
+    title: String,
+    learned: Vec<crate::sweep::Learned>,
+    kinds: Vec<crate::sweep::Kind>,
+) {
+    let base = crate::sweep::Base {
+        id: c.pair.id.clone(),
+        title,
+        query: c.query.0.clone(),
+        positions: (c.query.1.positions.clone(), c.query.1.positions_sha.clone()),
+        learned,
+        classical_fixed: sweep_fixed(c),
+        classical_speed: sweep_resampled(c),
+        eval_args: c.eval.clone(),
+        kinds,
+    };
+    let (st, sw) = crate::sweep::plan(p.cache, &p.tools, &base);
+    p.plan.stages.extend(st);
+    p.plan.sweeps.extend(sw);
+}
+
 /// The experiment's classical methods that stand for every level of the
 /// sweeps that leave the descriptors alone (noise, drift).
-pub(crate) fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
+fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
     c.classical
         .iter()
         .filter(|(spec, _)| spec.in_sweeps)
@@ -433,7 +491,7 @@ pub(crate) fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
 
 /// The experiment's classical methods in the sweeps, to re-run on each
 /// resampled query (on descriptors: a resampled query has no image folder).
-pub(crate) fn sweep_resampled(c: &Pairing) -> Vec<crate::sweep::Classical> {
+fn sweep_resampled(c: &Pairing) -> Vec<crate::sweep::Classical> {
     c.classical
         .iter()
         .filter(|(spec, _)| spec.in_sweeps)

@@ -4,7 +4,7 @@
 //! AUC-against-TW figure and the query-perturbation sweeps.
 
 use super::dataset::DatasetPlan;
-use super::family::{self, Costs, ExtraModel, Family, PairSpec, Pairing, Source, MODELS};
+use super::family::{self, ExtraModel, Family, PairSpec, Pairing, MODELS};
 use crate::graph::{Action, MethodKind, Phase};
 use crate::inputs::{load, prepare};
 use crate::plan::{PaperDataset, PaperTable, Skipped};
@@ -87,28 +87,24 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         hook,
     };
     let f = Family {
-        tag: "gp".into(),
-        dataset: PaperDataset::GardensPoint,
-        traversals,
-        references: vec!["day_left".into(), "day_right".into()],
-        pairs: vec![
-            pair("gp-dl-nr", "day_left", "night_right", "Gardens Point D-L→N-R", both.clone(), Some(extras)),
-            pair("gp-dr-dl", "day_right", "day_left", "Gardens Point D-R→D-L", both, None),
-            pair("gp-dr-nr", "day_right", "night_right", "Gardens Point D-R→N-R", vec![PaperTable::IV], None),
-        ],
-        source: Source::Cnn { bayer: None },
-        models: MODELS.to_vec(),
-        describe: family::describe_cnn_model,
-        classical: family::classical_on_cnn(s.tw),
         extra,
         epochs: s.gp_epochs,
-        batch: None,
-        metres: None,
         training: format!(
             "{} epochs, full batch (all windows), Adam lr 1e-3, plateau on top-1, TW {}, positions standardised × 500, seed 0",
             s.gp_epochs, s.tw
         ),
-        costs: Costs::BY_FRAMES,
+        ..Family::cnn(
+            "gp",
+            PaperDataset::GardensPoint,
+            traversals,
+            vec!["day_left".into(), "day_right".into()],
+            vec![
+                pair("gp-dl-nr", "day_left", "night_right", "Gardens Point D-L→N-R", both.clone(), Some(extras)),
+                pair("gp-dr-dl", "day_right", "day_left", "Gardens Point D-R→D-L", both, None),
+                pair("gp-dr-nr", "day_right", "night_right", "Gardens Point D-R→N-R", vec![PaperTable::IV], None),
+            ],
+            s,
+        )
     };
     family::plan(p, &f)?;
     Ok(Vec::new())
@@ -192,23 +188,11 @@ fn sweeps(p: &mut Planner, c: &Pairing) {
             },
         });
     }
-    let base = sweep::Base {
-        id: c.pair.id.clone(),
-        title: c.pair.title.clone(),
-        query: c.query.0.clone(),
-        positions: (c.query.1.positions.clone(), c.query.1.positions_sha.clone()),
-        learned,
-        classical_fixed: family::sweep_fixed(c),
-        classical_speed: family::sweep_resampled(c),
-        eval_args: c.eval.clone(),
-        kinds: sweep::kinds(
-            "steps",
-            vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
-            sweep::DRIFT_LEVELS.to_vec(),
-            sweep::SPEED_LEVELS.to_vec(),
-        ),
-    };
-    let (st, sw) = sweep::plan(p.cache, &p.tools, &base);
-    p.plan.stages.extend(st);
-    p.plan.sweeps.extend(sw);
+    let kinds = sweep::kinds(
+        "steps",
+        vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
+        sweep::DRIFT_LEVELS.to_vec(),
+        sweep::SPEED_LEVELS.to_vec(),
+    );
+    family::plan_sweeps(p, c, c.pair.title.clone(), learned, kinds);
 }

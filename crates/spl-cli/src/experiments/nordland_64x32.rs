@@ -179,27 +179,21 @@ fn sweeps(p: &mut Planner, c: &Pairing) {
             _ => None,
         })
         .collect();
-    let base = sweep::Base {
-        id: c.pair.id.clone(),
-        title: "Nordland 0.1 fps summer→winter".into(),
-        query: c.query.0.clone(),
-        positions: (c.query.1.positions.clone(), c.query.1.positions_sha.clone()),
+    // Fewer levels and models than on Gardens Point: each Nordland
+    // localisation scores 3,576 × 3,567 places.
+    let kinds = sweep::kinds(
+        "native",
+        vec![0.0, 200.0, 1000.0],
+        vec![0.0, 0.5, 2.0],
+        vec![0.5, 1.0, 2.0],
+    );
+    family::plan_sweeps(
+        p,
+        c,
+        "Nordland 0.1 fps summer→winter".into(),
         learned,
-        classical_fixed: family::sweep_fixed(c),
-        classical_speed: family::sweep_resampled(c),
-        eval_args: c.eval.clone(),
-        // Fewer levels and models than on Gardens Point: each Nordland
-        // localisation scores 3,576 × 3,567 places.
-        kinds: sweep::kinds(
-            "native",
-            vec![0.0, 200.0, 1000.0],
-            vec![0.0, 0.5, 2.0],
-            vec![0.5, 1.0, 2.0],
-        ),
-    };
-    let (st, sw) = sweep::plan(p.cache, &p.tools, &base);
-    p.plan.stages.extend(st);
-    p.plan.sweeps.extend(sw);
+        kinds,
+    );
 }
 
 /// Table VI on this pair: SPL, SeqSLAM on the image folders and Delta

@@ -4,7 +4,7 @@
 //! frame index.
 
 use super::dataset::{projection, training_beyond, DatasetPlan};
-use super::family::{self, Costs, Family, PairSpec, Source, MODELS};
+use super::family::{self, Family, PairSpec};
 use super::nordland_gps::gps_disagreement;
 use crate::inputs::{load, prepare};
 use crate::plan::{PaperDataset, PaperTable, Skipped};
@@ -51,28 +51,23 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         .push(gps_disagreement(&su.xy, &fa.xy, ("summer", "fall")));
     let s = p.s;
     let f = Family {
-        tag: "nordland-full".into(),
-        dataset: PaperDataset::Nordland,
-        traversals: vec![("summer".into(), su), ("fall".into(), fa)],
-        references: vec!["summer".into()],
-        pairs: vec![PairSpec {
-            id: "nordland-full-summer-fall".into(),
-            reference: "summer".into(),
-            query: "fall".into(),
-            title: format!("Nordland 0.1 fps summer→fall (full frames, {n} frames)"),
-            tables: vec![PaperTable::III],
-            hook: None,
-        }],
-        source: Source::Cnn { bayer: None },
-        models: MODELS.to_vec(),
-        describe: family::describe_cnn_model,
-        classical: family::classical_on_cnn(s.tw),
-        extra: Vec::new(),
-        epochs: s.large_epochs,
         batch: s.nordland_batch,
-        metres: None,
         training: training_beyond(s, s.nordland_batch),
-        costs: Costs::BY_FRAMES,
+        ..Family::cnn(
+            "nordland-full",
+            PaperDataset::Nordland,
+            vec![("summer".into(), su), ("fall".into(), fa)],
+            vec!["summer".into()],
+            vec![PairSpec {
+                id: "nordland-full-summer-fall".into(),
+                reference: "summer".into(),
+                query: "fall".into(),
+                title: format!("Nordland 0.1 fps summer→fall (full frames, {n} frames)"),
+                tables: vec![PaperTable::III],
+                hook: None,
+            }],
+            s,
+        )
     };
     family::plan(p, &f)?;
     Ok(Vec::new())

@@ -2,8 +2,8 @@
 //! the mirror): the overcast run sampled to 1,000 frames 2 m apart, each
 //! query run synchronised to it by position, raw Bayer images demosaiced.
 
-use super::dataset::{missing_folders, projection, training_beyond, DatasetPlan};
-use super::family::{self, Costs, Family, PairSpec, Source, MODELS};
+use super::dataset::{missing_folders, projection, DatasetPlan};
+use super::family::{self, Family, PairSpec, Source};
 use crate::inputs::prepare;
 use crate::plan::{PaperDataset, PaperTable, Skipped};
 use crate::planner::Planner;
@@ -104,23 +104,17 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         })
         .collect();
     let f = Family {
-        tag: "oxford".into(),
-        dataset: PaperDataset::OxfordRobotCar,
-        traversals,
-        references: vec!["overcast".into()],
-        pairs,
         source: Source::Cnn {
             bayer: Some("gbrg"),
         },
-        models: MODELS.to_vec(),
-        describe: family::describe_cnn_model,
-        classical: family::classical_on_cnn(p.s.tw),
-        extra: Vec::new(),
-        epochs: p.s.large_epochs,
-        batch: None,
-        metres: None,
-        training: training_beyond(p.s, None),
-        costs: Costs::BY_FRAMES,
+        ..Family::cnn(
+            "oxford",
+            PaperDataset::OxfordRobotCar,
+            traversals,
+            vec!["overcast".into()],
+            pairs,
+            p.s,
+        )
     };
     family::plan(p, &f)?;
     Ok(skipped)

@@ -2,8 +2,8 @@
 //! each of the paper's eight query traversals that is present, the first
 //! 4,000 frames of each, ground truth by position within 20 m.
 
-use super::dataset::{missing_folders, projection, training_beyond, DatasetPlan};
-use super::family::{self, Costs, Family, PairSpec, Source, MODELS};
+use super::dataset::{missing_folders, projection, DatasetPlan};
+use super::family::{self, Family, PairSpec};
 use crate::inputs::{load, prepare, TraversalInputs};
 use crate::plan::{PaperDataset, Skipped};
 use crate::planner::Planner;
@@ -72,21 +72,15 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         })
         .collect();
     let f = Family {
-        tag: "st-lucia".into(),
-        dataset: PaperDataset::StLucia,
-        traversals,
-        references: vec![st_lucia::REFERENCE.into()],
-        pairs,
-        source: Source::Cnn { bayer: None },
-        models: MODELS.to_vec(),
-        describe: family::describe_cnn_model,
-        classical: family::classical_on_cnn(p.s.tw),
-        extra: Vec::new(),
-        epochs: p.s.large_epochs,
-        batch: None,
         metres: Some(st_lucia::TOLERANCE_M),
-        training: training_beyond(p.s, None),
-        costs: Costs::BY_FRAMES,
+        ..Family::cnn(
+            "st-lucia",
+            PaperDataset::StLucia,
+            traversals,
+            vec![st_lucia::REFERENCE.into()],
+            pairs,
+            p.s,
+        )
     };
     family::plan(p, &f)?;
     let mut skipped = Vec::new();
