@@ -2,8 +2,8 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
-use spl_cli::plan::{self, Settings};
-use spl_cli::stage::Workspace;
+use spl_cli::settings::Settings;
+use spl_cli::stage::StageCache;
 use std::path::PathBuf;
 
 /// Sequential Place Learning (Chancán & Milford) in Rust.
@@ -146,28 +146,26 @@ fn main() {
 }
 
 fn real_main() -> Result<()> {
-    let cli = Cli::parse();
+    let (cli, options) = spl_core::record::parse_args::<Cli>();
     match cli.command {
-        Cmd::Reproduce(a) => reproduce(a),
+        Cmd::Reproduce(a) => reproduce(a, options),
     }
 }
 
-fn reproduce(a: ReproduceArgs) -> Result<()> {
-    let start = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     if let Some(tw) = a.tw_sweep.iter().find(|&&t| t == 0) {
         anyhow::bail!("--tw-sweep {tw}: every TW must be at least 1");
     }
-    let date = spl_cli::utc(start);
+    let mut record = spl_core::record::RunRecord::start("spl reproduce", env!("CARGO_PKG_VERSION"))
+        .with_settings(options);
+    let date = record.started_utc.clone();
     let run = a
         .run
         .clone()
         .unwrap_or_else(|| date.replace([':', '-'], ""));
     let bin_dir = match &a.bin_dir {
         Some(d) => d.clone(),
-        None => Workspace::default_bin_dir()?,
+        None => StageCache::default_bin_dir()?,
     };
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
@@ -196,8 +194,9 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     if s.tw < 2 {
         anyhow::bail!("--tw {} must be at least 2", s.tw);
     }
-    let ws = Workspace::new(bin_dir, a.out.join("cache"));
-    let plan = plan::build(&ws, &s, a.dry_run).context("planning the experiments")?;
+    let cache = StageCache::new(bin_dir, a.out.join("cache"));
+    let plan =
+        spl_cli::experiments::build(&cache, &s, a.dry_run).context("planning the experiments")?;
     if a.dry_run {
         use std::fmt::Write as _;
         let mut o = String::new();
@@ -206,13 +205,13 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
             "plan: {} stages, {} experiments (tools from {})",
             plan.stages.len(),
             plan.experiments.len(),
-            ws.bin_dir.display()
+            cache.bin_dir.display()
         )?;
         for p in &plan.stages {
             writeln!(
                 o,
                 "  phase {} {:<45} {} {}",
-                p.phase,
+                p.phase.number(),
                 p.stage.name,
                 p.stage.key,
                 if p.stage.is_done() {
@@ -229,7 +228,7 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
                 e.id,
                 e.title,
                 e.methods.len(),
-                plan.ground_truth(e)
+                e.ground_truth.describe()
             )?;
         }
         for k in &plan.skipped {
@@ -242,25 +241,42 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
             _ => Ok(()),
         };
     }
-    ws.say(&format!(
+    cache.say(&format!(
         "{} stages, {} experiments; cache {}; {} jobs × {} threads",
         plan.stages.len(),
         plan.experiments.len(),
-        ws.cache.display(),
+        cache.root.display(),
         s.jobs,
         s.threads_per_job
     ));
-    let result = spl_cli::run::run_plan(&ws, &s, &plan);
+    let result = spl_cli::run::run_plan(&cache, &s, &plan);
     let run_dir = a.out.join(&run);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
-    let info = spl_cli::report::RunInfo {
+    let info = spl_cli::run_report::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
         run: run.clone(),
         date,
-        wall_s: ws.start.elapsed().as_secs_f64(),
+        wall_s: cache.start.elapsed().as_secs_f64(),
     };
-    let path = spl_cli::report::write(&ws, &s, &plan, &run_dir, &info)?;
-    result?;
-    ws.say(&format!("report: {}", path.display()));
+    let report = spl_cli::run_report::write(&cache, &s, &plan, &run_dir, &info);
+    // What ran, resolved: the run record beside the report.
+    record.resolve("settings", &s);
+    record.resolve("weights", plan.weights.line());
+    let record_path = run_dir.join("record.json");
+    let bytes = serde_json::to_vec_pretty(&record.to_value())?;
+    spl_core::write_atomic(&record_path, |w| w.write_all(&bytes))
+        .with_context(|| format!("writing {}", record_path.display()))?;
+    // A failed stage is the error to show; a report that could not be
+    // written (or lacks a figure) is said beside it.
+    let path = match (result, report) {
+        (Ok(()), report) => report?,
+        (Err(stages), Ok(path)) => {
+            return Err(stages.context(format!("the report of what finished: {}", path.display())))
+        }
+        (Err(stages), Err(report)) => {
+            return Err(stages.context(format!("and the report: {report:#}")));
+        }
+    };
+    cache.say(&format!("report: {}", path.display()));
     Ok(())
 }
