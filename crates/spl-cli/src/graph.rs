@@ -53,9 +53,10 @@ pub enum Action {
     /// stage-folder file named beside it.
     Pixels { lists: Vec<(Vec<PathBuf>, String)> },
     /// `spl-train`.
+    /// `spl-train`; `positions`: none for a route without them.
     Train {
         descriptors: PathBuf,
-        positions: PathBuf,
+        positions: Option<PathBuf>,
         args: TrainArgs,
     },
     /// `spl-perturb` on a query traversal (descriptors and positions).
@@ -64,11 +65,11 @@ pub enum Action {
         positions: PathBuf,
         args: Vec<String>,
     },
-    /// `spl-localize`.
+    /// `spl-localize`; `positions`: none for a route without them.
     Localize {
         model: PathBuf,
         query: PathBuf,
-        positions: PathBuf,
+        positions: Option<PathBuf>,
     },
     /// `spl-match`.
     Match {

@@ -13,12 +13,27 @@ pub(crate) struct TraversalInputs {
     /// that read an image folder): their own folder when it holds nothing
     /// else, else a folder of links under the cache's `inputs/`.
     pub image_dir: PathBuf,
-    /// The positions file the tools read (`x,y`, no header).
-    pub positions: PathBuf,
     pub images_sha: String,
-    pub positions_sha: String,
-    /// The positions written, `[frames × 2]`.
+    /// The positions file the tools read; `None` for a route without positions.
+    pub positions: Option<PositionsFile>,
+    /// The positions written, `[frames × 2]` (`[0 × 2]` without positions).
     pub xy: ndarray::Array2<f64>,
+}
+
+/// A positions file the tools read (`x,y` rows, no header) and its sha256.
+#[derive(Clone, Debug)]
+pub(crate) struct PositionsFile {
+    pub path: PathBuf,
+    pub sha: String,
+}
+
+impl TraversalInputs {
+    /// The positions file, or an error saying that `what` needs one.
+    pub fn positions_file(&self, what: &str) -> Result<&PositionsFile> {
+        self.positions
+            .as_ref()
+            .with_context(|| format!("{what} needs positions, and this traversal has none"))
+    }
 }
 
 /// Loads `dataset/traversal`.
@@ -118,10 +133,12 @@ pub(crate) fn prepare(
     )?;
     Ok(TraversalInputs {
         images_sha,
-        positions_sha: cache.file_sha(&path)?,
+        positions: Some(PositionsFile {
+            sha: cache.file_sha(&path)?,
+            path,
+        }),
         image_dir,
         images: t.images,
-        positions: path,
         xy: pos.data,
     })
 }

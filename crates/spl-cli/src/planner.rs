@@ -50,11 +50,11 @@ impl Planner<'_> {
     ) -> Stage {
         let st = self.cache.stage(
             name,
-            json!({"tool": self.tools.train, "descriptors": descriptors.key, "positions": inp.positions_sha, "args": args.to_args()}),
+            json!({"tool": self.tools.train, "descriptors": descriptors.key, "positions": inp.positions.as_ref().map(|p| &p.sha), "args": args.to_args()}),
         );
         let action = Action::Train {
             descriptors: descriptors.file.clone(),
-            positions: inp.positions.clone(),
+            positions: inp.positions.as_ref().map(|p| p.path.clone()),
             args,
         };
         self.push(&st, action, Phase::TrainingAndClassical, cost);
@@ -73,12 +73,12 @@ impl Planner<'_> {
     ) -> Stage {
         let st = self.cache.stage(
             name,
-            json!({"tool": self.tools.localize, "model": model.key, "query": query.key, "positions": inp.positions_sha}),
+            json!({"tool": self.tools.localize, "model": model.key, "query": query.key, "positions": inp.positions.as_ref().map(|p| &p.sha)}),
         );
         let action = Action::Localize {
             model: model.path("run"),
             query: query.file.clone(),
-            positions: inp.positions.clone(),
+            positions: inp.positions.as_ref().map(|p| p.path.clone()),
         };
         self.push(&st, action, Phase::Localisation, cost);
         st

@@ -51,11 +51,11 @@ pub fn run_one(cache: &StageCache, s: &Settings, p: &Planned) -> Result<()> {
         } => {
             let out = dir.join("run");
             let mut c = Command::new(cache.tool("spl-train")?);
-            c.arg("--reference")
-                .arg(descriptors)
-                .arg("--positions")
-                .arg(positions)
-                .arg("--out")
+            c.arg("--reference").arg(descriptors);
+            if let Some(p) = positions {
+                c.arg("--positions").arg(p);
+            }
+            c.arg("--out")
                 .arg(&out)
                 .args(args.to_args())
                 .args(["--device", &s.device, "--threads", &threads, "--quiet"])
@@ -90,7 +90,8 @@ pub fn run_one(cache: &StageCache, s: &Settings, p: &Planned) -> Result<()> {
             query,
             positions,
         } => {
-            let mut c = localize_cmd(cache, (model, query, positions), dir, &s.device, &threads)?;
+            let inputs = (model.as_path(), query.as_path(), positions.as_deref());
+            let mut c = localize_cmd(cache, inputs, dir, &s.device, &threads)?;
             run_logged(&mut c, &dir.join("log.txt"))
         }
         Action::Match {

@@ -239,7 +239,7 @@ pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned
                         action: Action::Localize {
                             model: m.train.path("run"),
                             query: pst.path("descriptors.npy"),
-                            positions: pst.path("positions.csv"),
+                            positions: Some(pst.path("positions.csv")),
                         },
                         phase: Phase::Localisation,
                         cost: 4.0,

@@ -56,7 +56,7 @@ pub(crate) fn real(cache: &StageCache, s: &Settings, dir: &Path, t: &TimingInput
         let inputs = (
             t.model.as_path(),
             t.query_descriptors.as_path(),
-            t.query_positions.as_path(),
+            Some(t.query_positions.as_path()),
         );
         let mut c = localize_cmd(cache, inputs, &out, device, &threads)?;
         match timed(&mut c, &out, &dir.join(format!("spl-{device}.log"))) {
@@ -171,7 +171,13 @@ pub(crate) fn synthetic(
             continue;
         }
         let out = dir.join(format!("spl-{device}"));
-        let mut c = localize_cmd(cache, (&model, &qd, &pos), &out, device, &threads)?;
+        let mut c = localize_cmd(
+            cache,
+            (&model, &qd, Some(pos.as_path())),
+            &out,
+            device,
+            &threads,
+        )?;
         match timed(&mut c, &out, &dir.join(format!("spl-{device}.log"))) {
             Ok((wall, v)) => rows.push(json!({"method": "SPL", "device": device, "frames": frames,
                 "seconds": v["inference_seconds"], "process_wall_s": wall})),

@@ -348,22 +348,21 @@ pub struct ToolHashes {
     pub perturb: String,
 }
 
-/// `spl-localize` of `model` on a query's descriptors and positions, into `out`.
+/// `spl-localize` of `model` on a query's descriptors and positions (when
+/// it has them), into `out`.
 pub fn localize_cmd(
     cache: &StageCache,
-    (model, query, positions): (&Path, &Path, &Path),
+    (model, query, positions): (&Path, &Path, Option<&Path>),
     out: &Path,
     device: &str,
     threads: &str,
 ) -> Result<Command> {
     let mut c = Command::new(cache.tool("spl-localize")?);
-    c.arg("--model")
-        .arg(model)
-        .arg("--query")
-        .arg(query)
-        .arg("--positions")
-        .arg(positions)
-        .arg("--out")
+    c.arg("--model").arg(model).arg("--query").arg(query);
+    if let Some(p) = positions {
+        c.arg("--positions").arg(p);
+    }
+    c.arg("--out")
         .arg(out)
         .args(["--device", device, "--threads", threads, "--force"]);
     Ok(c)

@@ -400,8 +400,8 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
         let ground_truth = match f.metres {
             Some(metres) => GroundTruth::Metres {
                 metres,
-                reference_positions: rin.positions.clone(),
-                query_positions: qin.positions.clone(),
+                reference_positions: rin.positions_file("ground truth by position")?.path.clone(),
+                query_positions: qin.positions_file("ground truth by position")?.path.clone(),
             },
             None => GroundTruth::Frames(s.tolerance),
         };
@@ -462,12 +462,13 @@ pub(crate) fn plan_sweeps(
     title: String,
     learned: Vec<crate::sweep::Learned>,
     kinds: Vec<crate::sweep::Kind>,
-) {
+) -> Result<()> {
+    let positions = c.query.1.positions_file("the query-perturbation sweeps")?;
     let base = crate::sweep::Base {
         id: c.pair.id.clone(),
         title,
         query: c.query.0.clone(),
-        positions: (c.query.1.positions.clone(), c.query.1.positions_sha.clone()),
+        positions: (positions.path.clone(), positions.sha.clone()),
         learned,
         classical_fixed: sweep_fixed(c),
         classical_speed: sweep_resampled(c),
@@ -477,6 +478,7 @@ pub(crate) fn plan_sweeps(
     let (st, sw) = crate::sweep::plan(p.cache, &p.tools, &base);
     p.plan.stages.extend(st);
     p.plan.sweeps.extend(sw);
+    Ok(())
 }
 
 /// The experiment's classical methods that stand for every level of the

@@ -116,7 +116,7 @@ fn extras(p: &mut Planner, c: &Pairing) -> Result<()> {
         tw_figure(p, c);
     }
     if p.s.sweeps {
-        sweeps(p, c);
+        sweeps(p, c)?;
     }
     Ok(())
 }
@@ -159,7 +159,7 @@ fn tw_figure(p: &mut Planner, c: &Pairing) {
 
 /// The query-perturbation sweeps: the learned models (with the
 /// robustness-trained ones) against the classical methods.
-fn sweeps(p: &mut Planner, c: &Pairing) {
+fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     let s = p.s;
     let r = c.pair.reference.as_str();
     let model = |label: &str| c.models[&(r.to_string(), label.to_string())].clone();
@@ -194,5 +194,5 @@ fn sweeps(p: &mut Planner, c: &Pairing) {
         sweep::DRIFT_LEVELS.to_vec(),
         sweep::SPEED_LEVELS.to_vec(),
     );
-    family::plan_sweeps(p, c, c.pair.title.clone(), learned, kinds);
+    family::plan_sweeps(p, c, c.pair.title.clone(), learned, kinds)
 }

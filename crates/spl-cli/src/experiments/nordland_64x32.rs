@@ -154,17 +154,17 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
 /// The sweeps and the Table VI timing.
 fn extras(p: &mut Planner, c: &Pairing) -> Result<()> {
     if p.s.sweeps {
-        sweeps(p, c);
+        sweeps(p, c)?;
     }
     if p.s.timing {
-        timing(p, c);
+        timing(p, c)?;
     }
     Ok(())
 }
 
 /// The query-perturbation sweeps on the real GPS: the learned models but BL
 /// against the classical methods.
-fn sweeps(p: &mut Planner, c: &Pairing) {
+fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     let r = &c.pair.reference;
     let learned = c
         .methods
@@ -193,15 +193,15 @@ fn sweeps(p: &mut Planner, c: &Pairing) {
         "Nordland 0.1 fps summer→winter".into(),
         learned,
         kinds,
-    );
+    )
 }
 
 /// Table VI on this pair: SPL, SeqSLAM on the image folders and Delta
 /// Descriptors, each alone with every core.
-fn timing(p: &mut Planner, c: &Pairing) {
+fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
     let s = p.s;
     let Some(model) = c.models.get(&(c.pair.reference.clone(), "SPL".into())) else {
-        return;
+        return Ok(());
     };
     let ((rd, rin), (qd, qin)) = (c.reference, c.query);
     let frames = rin.images.len();
@@ -213,7 +213,7 @@ fn timing(p: &mut Planner, c: &Pairing) {
     let action = Action::Timing(Box::new(TimingInputs {
         model: model.path("run"),
         query_descriptors: qd.file.clone(),
-        query_positions: qin.positions.clone(),
+        query_positions: qin.positions_file("Table VI timing")?.path.clone(),
         reference_descriptors: rd.file.clone(),
         reference_images: rin.image_dir.clone(),
         query_images: qin.image_dir.clone(),
@@ -233,6 +233,7 @@ fn timing(p: &mut Planner, c: &Pairing) {
         stage: st,
         experiment: Some((c.pair.id.clone(), labels)),
     });
+    Ok(())
 }
 
 #[cfg(test)]
