@@ -45,7 +45,21 @@ fn bad(path: &Path, reason: impl Into<String>) -> Error {
     }
 }
 
-fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
+/// The header of a `.npy` file, of any dtype: what [`raw_header`] returns.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawHeader {
+    /// The dtype string as written, such as `<f4` or `|O` (pickled objects).
+    pub descr: String,
+    pub fortran_order: bool,
+    pub shape: Vec<usize>,
+    /// Where the data (or the pickle of an object array) starts.
+    pub data_offset: usize,
+}
+
+/// Parses the header of the `.npy` bytes `bytes` (read from `path`, named in
+/// errors) without judging its dtype: for readers of other dtypes, such as
+/// the pickled object arrays that `spl-eval` reads as ground truth.
+pub fn raw_header(path: &Path, bytes: &[u8]) -> Result<RawHeader> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err(bad(path, "missing the \\x93NUMPY magic"));
     }
@@ -71,20 +85,7 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
         std::str::from_utf8(&bytes[start..end]).map_err(|_| bad(path, "header is not text"))?;
     let descr = dict_value(text, "descr").ok_or_else(|| bad(path, "header has no 'descr'"))?;
     let descr = descr.trim().trim_matches(|c| c == '\'' || c == '"');
-    let dtype = match descr {
-        "<f4" => Dtype::F4,
-        "<f8" => Dtype::F8,
-        "<i4" => Dtype::I4,
-        "<i8" => Dtype::I8,
-        "|u1" | "<u1" => Dtype::U1,
-        other => {
-            return Err(bad(
-                path,
-                format!("unsupported dtype {other:?} (need <f4, <f8, <i4, <i8 or |u1)"),
-            ))
-        }
-    };
-    let fortran = match dict_value(text, "fortran_order").map(str::trim) {
+    let fortran_order = match dict_value(text, "fortran_order").map(str::trim) {
         Some("False") => false,
         Some("True") => true,
         _ => return Err(bad(path, "header has no valid 'fortran_order'")),
@@ -102,11 +103,34 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
                 .map_err(|_| bad(path, format!("bad shape {shape_text:?}")))?,
         );
     }
-    Ok(Header {
-        dtype,
-        fortran,
+    Ok(RawHeader {
+        descr: descr.to_string(),
+        fortran_order,
         shape,
         data_offset: end,
+    })
+}
+
+fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
+    let h = raw_header(path, bytes)?;
+    let dtype = match h.descr.as_str() {
+        "<f4" => Dtype::F4,
+        "<f8" => Dtype::F8,
+        "<i4" => Dtype::I4,
+        "<i8" => Dtype::I8,
+        "|u1" | "<u1" => Dtype::U1,
+        other => {
+            return Err(bad(
+                path,
+                format!("unsupported dtype {other:?} (need <f4, <f8, <i4, <i8 or |u1)"),
+            ))
+        }
+    };
+    Ok(Header {
+        dtype,
+        fortran: h.fortran_order,
+        shape: h.shape,
+        data_offset: h.data_offset,
     })
 }
 

@@ -3,8 +3,10 @@
 //! Two kinds (SPEC §5):
 //! - **frame alignment** — query `j` shows the same place as reference `r*(j)`
 //!   (`r*(j) = j` for aligned traversals such as Gardens Point or Nordland,
-//!   `j + offset`, or an explicit table); a predicted reference `r` is correct
-//!   when `|r − r*(j)| ≤ tolerance` frames;
+//!   `j + offset`), or one of a set of places (an explicit table such as a
+//!   `query,reference` CSV with several rows per query, or VPR-Bench's
+//!   `ground_truth_new.npy`); a predicted reference `r` is correct when
+//!   `|r − r*| ≤ tolerance` frames for one of the query's true places `r*`;
 //! - **positions** — reference and query positions as `[frames × 2]` arrays
 //!   (planar metres, or latitude/longitude in degrees); `r` is correct when it
 //!   lies within `tolerance` metres of the query.
@@ -82,8 +84,9 @@ pub enum QueryToReference {
     Identity,
     /// `r*(j) = j + offset`; a negative result means "no true reference".
     Offset(i64),
-    /// `r*(j) = map[j]`, `None` for a query without a true reference.
-    Map(Vec<Option<usize>>),
+    /// The true references of query `j` are `map[j]` (empty: none); a
+    /// query past the table's end has none. Each list sorted, deduplicated.
+    Map(Vec<Vec<usize>>),
 }
 
 /// The coordinate system of position arrays.
@@ -504,18 +507,21 @@ impl GroundTruth {
         })
     }
 
-    /// Frame alignment: the true reference frame `r*(qf(q))` of column `q`
-    /// (may lie outside the traversal); `None` for positions or a query
+    /// Frame alignment: the true reference frames `r*` of column `q` (may
+    /// lie outside the traversal), sorted; empty for positions or a query
     /// without one.
-    fn expected(&self, q: usize) -> Option<i64> {
+    fn expected(&self, q: usize) -> Vec<i64> {
         let q = self.query_frame(q);
         match &*self.alignment {
             Alignment::Frames { mapping, .. } => match mapping {
-                QueryToReference::Identity => Some(q as i64),
-                QueryToReference::Offset(o) => Some(q as i64 + o),
-                QueryToReference::Map(m) => m.get(q).copied().flatten().map(|r| r as i64),
+                QueryToReference::Identity => vec![q as i64],
+                QueryToReference::Offset(o) => vec![q as i64 + o],
+                QueryToReference::Map(m) => m
+                    .get(q)
+                    .map(|v| v.iter().map(|&r| r as i64).collect())
+                    .unwrap_or_default(),
             },
-            Alignment::Positions { .. } => None,
+            Alignment::Positions { .. } => vec![],
         }
     }
 
@@ -552,7 +558,12 @@ impl GroundTruth {
     pub fn error(&self, q: usize, r: usize) -> Option<f64> {
         let rf = self.reference_frame(r);
         match &*self.alignment {
-            Alignment::Frames { .. } => self.expected(q).map(|e| (rf as i64 - e).abs() as f64),
+            Alignment::Frames { .. } => self
+                .expected(q)
+                .iter()
+                .map(|e| (rf as i64 - e).unsigned_abs())
+                .min()
+                .map(|d| d as f64),
             Alignment::Positions {
                 reference,
                 query,
@@ -586,34 +597,45 @@ impl GroundTruth {
     /// Whether any reference row is correct for query `q`.
     pub fn has_true_match(&self, q: usize) -> bool {
         match self.tolerance {
-            Tolerance::Frames(_) => self.correct_range(q).is_some_and(|r| !r.is_empty()),
+            Tolerance::Frames(_) => self
+                .correct_ranges(q)
+                .is_some_and(|rs| rs.iter().any(|r| !r.is_empty())),
             Tolerance::Metres(m) => self.nearest().is_some_and(|n| n[q].1 <= m),
         }
     }
 
-    /// The reference rows correct for query `q`, as a contiguous range when
-    /// the ground truth is a frame alignment (`None` for positions: test each).
-    pub(crate) fn correct_range(&self, q: usize) -> Option<std::ops::Range<usize>> {
+    /// The reference rows correct for query `q`, as contiguous ranges (one
+    /// per true place, possibly overlapping) when the ground truth is a
+    /// frame alignment (`None` for positions: test each).
+    pub(crate) fn correct_ranges(&self, q: usize) -> Option<Vec<std::ops::Range<usize>>> {
         let Tolerance::Frames(t) = self.tolerance else {
             return None;
         };
-        Some(match self.expected(q) {
-            Some(e) => self.rows_with_frames_in(e - t as i64, e + t as i64),
-            None => 0..0,
-        })
+        Some(
+            self.expected(q)
+                .into_iter()
+                .map(|e| self.rows_with_frames_in(e - t as i64, e + t as i64))
+                .collect(),
+        )
     }
 
     /// The reference row that shows query `q`'s place: the row of frame
-    /// `r*(qf(q))` when the reference has it (frames), or the row of the
+    /// `r*(qf(q))` when the reference has it (frames; of several true
+    /// places, the middle one of those with a row), or the row of the
     /// nearest reference position.
     pub fn true_place(&self, q: usize) -> Option<usize> {
         match self.nearest() {
             Some(n) => Some(n[q].0),
-            None => self
-                .expected(q)
-                .map(|e| self.rows_with_frames_in(e, e))
-                .filter(|r| !r.is_empty())
-                .map(|r| r.start),
+            None => {
+                let rows: Vec<usize> = self
+                    .expected(q)
+                    .into_iter()
+                    .map(|e| self.rows_with_frames_in(e, e))
+                    .filter(|r| !r.is_empty())
+                    .map(|r| r.start)
+                    .collect();
+                rows.get(rows.len() / 2).copied()
+            }
         }
     }
 
@@ -625,11 +647,14 @@ impl GroundTruth {
                 match mapping {
                     QueryToReference::Identity => "query j ↔ reference j".to_string(),
                     QueryToReference::Offset(o) => format!("query j ↔ reference j{o:+}"),
-                    QueryToReference::Map(m) => format!(
-                        "explicit query→reference table ({} of {} queries mapped)",
-                        m.iter().filter(|x| x.is_some()).count(),
-                        m.len()
-                    ),
+                    QueryToReference::Map(m) => {
+                        let mapped = m.iter().filter(|x| !x.is_empty()).count();
+                        let refs: usize = m.iter().map(Vec::len).sum();
+                        format!(
+                            "explicit query→reference table ({mapped} of {} queries with a true reference, {refs} true references in all)",
+                            m.len()
+                        )
+                    }
                 },
             ),
             Alignment::Positions { coords, .. } => (
@@ -690,9 +715,9 @@ mod tests {
         let gt = GroundTruth::frames(10, 10, 2, QueryToReference::Identity).unwrap();
         assert!(gt.is_correct(5, 3) && gt.is_correct(5, 7));
         assert!(!gt.is_correct(5, 2) && !gt.is_correct(5, 8));
-        assert_eq!(gt.correct_range(5), Some(3..8));
-        assert_eq!(gt.correct_range(0), Some(0..3));
-        assert_eq!(gt.correct_range(9), Some(7..10));
+        assert_eq!(gt.correct_ranges(5), Some(vec![3..8]));
+        assert_eq!(gt.correct_ranges(0), Some(vec![0..3]));
+        assert_eq!(gt.correct_ranges(9), Some(vec![7..10]));
     }
 
     #[test]
@@ -705,15 +730,20 @@ mod tests {
             "r* = −1 is within 1 frame of reference 0"
         );
         assert!(gt.is_correct(2, 0) && !gt.is_correct(2, 1));
-        assert_eq!(gt.correct_range(0), Some(0..0));
+        assert_eq!(gt.correct_ranges(0), Some(vec![0..0]));
         assert_eq!(gt.true_place(2), None);
         assert_eq!(gt.true_place(5), Some(2));
     }
 
     #[test]
     fn map_entry_none_is_never_correct() {
-        let gt = GroundTruth::frames(4, 3, 0, QueryToReference::Map(vec![Some(2), None, Some(0)]))
-            .unwrap();
+        let gt = GroundTruth::frames(
+            4,
+            3,
+            0,
+            QueryToReference::Map(vec![vec![2], vec![], vec![0]]),
+        )
+        .unwrap();
         assert!(gt.is_correct(0, 2) && !gt.is_correct(0, 1));
         assert!(!gt.has_true_match(1) && (0..4).all(|r| !gt.is_correct(1, r)));
         assert!(gt.has_true_match(2));
@@ -721,7 +751,7 @@ mod tests {
 
     #[test]
     fn rejects_map_of_wrong_length() {
-        let err = GroundTruth::frames(4, 3, 0, QueryToReference::Map(vec![Some(0)])).unwrap_err();
+        let err = GroundTruth::frames(4, 3, 0, QueryToReference::Map(vec![vec![0]])).unwrap_err();
         assert!(matches!(err, Error::Shape { .. }), "{err}");
     }
 
@@ -796,20 +826,49 @@ mod tests {
         assert!(gt.is_correct(3, 2), "row 2 is frame 3");
         assert!(!gt.is_correct(2, 2));
         assert!(!gt.has_true_match(2), "frame 2 has no row");
-        assert_eq!(gt.correct_range(2), Some(2..2));
+        assert_eq!(gt.correct_ranges(2), Some(vec![2..2]));
         assert_eq!(gt.true_place(2), None);
         assert_eq!(gt.true_place(4), Some(3));
         let wide = gt.with_tolerance(Tolerance::Frames(1)).unwrap();
-        assert_eq!(wide.correct_range(2), Some(1..3), "frames 1 and 3");
+        assert_eq!(wide.correct_ranges(2), Some(vec![1..3]), "frames 1 and 3");
         let info = gt.info();
         assert_eq!(info.skipped_frames.unwrap().reference, vec![2]);
+    }
+
+    #[test]
+    fn several_true_references_per_query() {
+        // Query 0: places 2 and 6 (VPR-Bench style); query 1: none; query 2: 9.
+        let map = vec![vec![2, 6], vec![], vec![9]];
+        let gt = GroundTruth::frames(10, 3, 0, QueryToReference::Map(map)).unwrap();
+        let correct: Vec<usize> = (0..10).filter(|&r| gt.is_correct(0, r)).collect();
+        assert_eq!(correct, vec![2, 6]);
+        assert_eq!(gt.error(0, 4), Some(2.0), "nearest true place 2 or 6");
+        assert_eq!(gt.error(0, 9), Some(3.0));
+        assert_eq!(gt.error(1, 0), None);
+        assert!(gt.has_true_match(0) && !gt.has_true_match(1));
+        // A tolerance widens every true place; the ranges may overlap.
+        let wide = gt.with_tolerance(Tolerance::Frames(2)).unwrap();
+        assert_eq!(wide.correct_ranges(0), Some(vec![0..5, 4..9]));
+        let correct: Vec<usize> = (0..10).filter(|&r| wide.is_correct(0, r)).collect();
+        assert_eq!(correct, (0..9).collect::<Vec<_>>());
+        assert_eq!(
+            gt.true_place(0),
+            Some(6),
+            "the middle of places 2 and 6 (the second)"
+        );
+        assert_eq!(gt.true_place(2), Some(9));
+        assert!(
+            gt.info().detail.contains("2 of 3 queries"),
+            "{}",
+            gt.info().detail
+        );
     }
 
     #[test]
     fn query_map_is_keyed_by_original_query_frame() {
         // Query frames 0, 2, 3 (frame 1 skipped); the map sends query frame j
         // to reference frame j + 10 and lists a frame past the last row.
-        let map = (0..5).map(|j| Some(j + 10)).collect();
+        let map = (0..5).map(|j| vec![j + 10]).collect();
         let f = skip(None, Some(vec![0, 2, 3]));
         let gt =
             GroundTruth::frames_of_rows(20, 3, 0, QueryToReference::Map(map), f.clone()).unwrap();

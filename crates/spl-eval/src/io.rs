@@ -35,28 +35,29 @@ fn is_header(fields: &[String]) -> bool {
         .any(|f| !f.is_empty() && f.parse::<f64>().is_err())
 }
 
-/// Reads a `query,reference` table (header optional; an empty reference or a
-/// query not listed means "no true reference"). Errors on repeated or
-/// out-of-range queries.
-pub fn read_query_map(path: &Path, n_query: usize) -> Result<Vec<Option<usize>>> {
+/// Reads a `query,reference` table (header optional). A query may have
+/// several rows, one per correct reference (as VPR-Bench's ground truth
+/// lists several); a row with an empty reference, or a query not listed,
+/// means "no true reference". Each query's references come back sorted and
+/// deduplicated. Errors on out-of-range queries and unparsable fields.
+pub fn read_query_map(path: &Path, n_query: usize) -> Result<Vec<Vec<usize>>> {
     query_map(path, Some(n_query))
 }
 
 /// Reads a `query,reference` table keyed by original query frame, for a
 /// query whose rows skip frames (`spl-extract --skip-bad`): its number of
 /// frames is not known, so any query index is accepted; the table is as
-/// long as its largest query index + 1. Errors on repeated queries.
-pub fn read_query_map_by_frame(path: &Path) -> Result<Vec<Option<usize>>> {
+/// long as its largest query index + 1.
+pub fn read_query_map_by_frame(path: &Path) -> Result<Vec<Vec<usize>>> {
     query_map(path, None)
 }
 
-fn query_map(path: &Path, n_query: Option<usize>) -> Result<Vec<Option<usize>>> {
+fn query_map(path: &Path, n_query: Option<usize>) -> Result<Vec<Vec<usize>>> {
     let mut rows = csv_rows(path)?;
     if rows.first().is_some_and(|r| is_header(&r.1)) {
         rows.remove(0);
     }
-    let mut map = vec![None; n_query.unwrap_or(0)];
-    let mut seen = vec![false; map.len()];
+    let mut map: Vec<Vec<usize>> = vec![Vec::new(); n_query.unwrap_or(0)];
     for (line, f) in &rows {
         if f.len() != 2 {
             return Err(parse_err(path, *line, "expected query,reference"));
@@ -72,23 +73,37 @@ fn query_map(path: &Path, n_query: Option<usize>) -> Result<Vec<Option<usize>>> 
                     format!("query {q} out of range (n_query = {n})"),
                 ))
             }
-            None if q >= map.len() => {
-                map.resize(q + 1, None);
-                seen.resize(q + 1, false);
-            }
+            None if q >= map.len() => map.resize(q + 1, Vec::new()),
             _ => {}
         }
-        if std::mem::replace(&mut seen[q], true) {
-            return Err(parse_err(path, *line, format!("query {q} listed twice")));
-        }
         if !f[1].is_empty() {
-            map[q] =
-                Some(f[1].parse().map_err(|_| {
+            map[q].push(
+                f[1].parse().map_err(|_| {
                     parse_err(path, *line, format!("bad reference index {:?}", f[1]))
-                })?);
+                })?,
+            );
         }
     }
+    for refs in &mut map {
+        refs.sort_unstable();
+        refs.dedup();
+    }
     Ok(map)
+}
+
+/// Reads ground truth from `path` by its form: a VPR-Bench `.npy` (pickled
+/// `[query, [references]]` rows, [`crate::pickle::read_vpr_bench`]) or a
+/// `query,reference` CSV ([`read_query_map_by_frame`]); either way keyed by
+/// (original) query frame, each query's true references sorted.
+pub fn read_ground_truth(path: &Path) -> Result<Vec<Vec<usize>>> {
+    let is_npy = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    if is_npy {
+        crate::pickle::read_vpr_bench(path)
+    } else {
+        read_query_map_by_frame(path)
+    }
 }
 
 /// Parses `3,5,9..=12,20..25` (inclusive `a..=b`, half-open `a..b`).
@@ -209,12 +224,18 @@ mod tests {
     #[test]
     fn query_map_with_gaps_and_empty_references() {
         let (_d, p) = tmp("m.csv", "query,reference\n0,5\n2,\n");
-        assert_eq!(read_query_map(&p, 3).unwrap(), vec![Some(5), None, None]);
-        let (_d2, p2) = tmp("m.csv", "0,1\n0,2\n");
-        assert!(read_query_map(&p2, 3)
+        assert_eq!(
+            read_query_map(&p, 3).unwrap(),
+            vec![vec![5], vec![], vec![]]
+        );
+        let (_d2, p2) = tmp("m.csv", "0,9\n0,2\n0,9\n");
+        assert_eq!(read_query_map(&p2, 1).unwrap(), vec![vec![2, 9]]);
+        let (_d3, p3) = tmp("m.csv", "3,1\n");
+        assert!(read_query_map(&p3, 3)
             .unwrap_err()
             .to_string()
-            .contains("twice"));
+            .contains("out of range"));
+        assert_eq!(read_ground_truth(&p3).unwrap().len(), 4);
     }
 
     #[test]

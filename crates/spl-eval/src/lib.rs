@@ -41,5 +41,6 @@ pub mod report;
 pub mod tables;
 pub use report::{Experiment, InputFile, Outputs, Provenance, Report};
 pub mod io;
+pub mod pickle;
 pub mod plot;
 pub mod strip;

@@ -454,8 +454,13 @@ mod tests {
     fn query_without_ground_truth_is_a_false_positive_and_not_a_positive() {
         // Query 1 has no true reference: its match can only be wrong.
         let m = matches(&[Some((0, 0.5)), Some((1, 0.9)), Some((2, 0.4))]);
-        let gt = GroundTruth::frames(3, 3, 0, QueryToReference::Map(vec![Some(0), None, Some(2)]))
-            .unwrap();
+        let gt = GroundTruth::frames(
+            3,
+            3,
+            0,
+            QueryToReference::Map(vec![vec![0], vec![], vec![2]]),
+        )
+        .unwrap();
         let qs = QuerySet::select(&QuerySelection::All, &[("m", &m)], 3).unwrap();
         let c = pr_curve("m", &m, &gt, &qs, Convention::SPEC).unwrap();
         assert_eq!(c.positives, 2);
@@ -468,7 +473,7 @@ mod tests {
     #[test]
     fn no_positive_is_an_error() {
         let m = matches(&[Some((0, 0.5))]);
-        let gt = GroundTruth::frames(1, 1, 0, QueryToReference::Map(vec![None])).unwrap();
+        let gt = GroundTruth::frames(1, 1, 0, QueryToReference::Map(vec![vec![]])).unwrap();
         let qs = QuerySet::select(&QuerySelection::All, &[("m", &m)], 1).unwrap();
         assert!(matches!(
             pr_curve("m", &m, &gt, &qs, Convention::SPEC),

@@ -141,6 +141,19 @@ impl QuerySet {
 
     /// One line for reports: rule, count and ranges.
     pub fn describe(&self) -> String {
+        let mut d = self.describe_set();
+        if self.rule == "common" && self.len() < self.n_query {
+            d.push_str(&format!(
+                "; {} queries left out because a method did not match them (a sequence method \
+                 has no match for its first frames); --queries all keeps them, unmatched ones \
+                 counting as misses",
+                self.n_query - self.len()
+            ));
+        }
+        d
+    }
+
+    fn describe_set(&self) -> String {
         match &self.frames {
             None => format!(
                 "{} queries of {} ({}): {}",
@@ -187,6 +200,15 @@ mod tests {
         let s = QuerySet::select(&QuerySelection::Common, &[("a", &a), ("b", &b)], 4).unwrap();
         assert_eq!(s.indices, vec![2, 3]);
         assert_eq!(s.ranges(), "2..=3");
+        // Issue 19: the cut is said, with the way to keep every query.
+        let d = s.describe();
+        assert!(
+            d.starts_with("2 queries of 4 (common): 2..=3; 2 queries left out"),
+            "{d}"
+        );
+        assert!(d.contains("--queries all"), "{d}");
+        let all = QuerySet::select(&QuerySelection::All, &[("a", &a)], 4).unwrap();
+        assert!(!all.describe().contains("left out"));
     }
 
     #[test]

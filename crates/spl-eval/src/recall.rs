@@ -51,8 +51,9 @@ pub fn recall_at_k(
                     best = Some((r, v));
                 }
             };
-            match gt.correct_range(q) {
-                Some(range) => range.for_each(&mut consider),
+            // Ranges in order of their start: of equal scores, the lowest row wins.
+            match gt.correct_ranges(q) {
+                Some(ranges) => ranges.into_iter().flatten().for_each(&mut consider),
                 None => (0..n_ref)
                     .filter(|&r| gt.is_correct(q, r))
                     .for_each(&mut consider),

@@ -166,18 +166,33 @@ impl Report {
         }
     }
 
-    /// One line describing the experiment.
+    /// One line describing the experiment: the parts given (dataset,
+    /// traversals, TW, weights), or how to name them when none was.
     pub fn experiment_line(&self) -> String {
         let e = &self.provenance.experiment;
-        let un = |o: &Option<String>| o.clone().unwrap_or_else(|| "?".into());
-        format!(
-            "dataset {}, {} → {}, TW {}, weights {}",
-            un(&e.dataset),
-            un(&e.reference),
-            un(&e.query),
-            e.tw.map(|t| t.to_string()).unwrap_or_else(|| "?".into()),
-            un(&e.weights)
-        )
+        let mut parts = Vec::new();
+        if let Some(d) = &e.dataset {
+            parts.push(format!("dataset {d}"));
+        }
+        match (&e.reference, &e.query) {
+            (None, None) => {}
+            (r, q) => parts.push(format!(
+                "{} → {}",
+                r.as_deref().unwrap_or("(reference not named)"),
+                q.as_deref().unwrap_or("(query not named)")
+            )),
+        }
+        if let Some(t) = e.tw {
+            parts.push(format!("TW {t}"));
+        }
+        if let Some(w) = &e.weights {
+            parts.push(format!("weights {w}"));
+        }
+        if parts.is_empty() {
+            "not named (--dataset, --reference, --query, --tw and --weights label it)".into()
+        } else {
+            parts.join(", ")
+        }
     }
 
     /// Every scalar metric, long format:

@@ -606,3 +606,106 @@ fn skipped_frames_travel_from_the_sidecar_through_spl_match_to_the_evaluation() 
     );
     assert!(!dir.join("od").exists());
 }
+
+/// Issue 19: ground truth with several references per query, as a VPR-Bench
+/// `.npy` (pickled object array) or a `query,reference` CSV with repeated
+/// queries; exactly the listed references count unless --tolerance widens them.
+#[test]
+fn ground_truth_files_with_several_references_per_query() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    // VPR-Bench fixture: queries 0..12 match references q−1..=q+1 (the rest none).
+    let npy = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/vpr_bench/lists.npy");
+    let gt_arg = npy.display().to_string();
+    let o = run(
+        &[
+            "evaluate",
+            "--method",
+            "P=perfect",
+            "--ground-truth",
+            &gt_arg,
+            "--out",
+            "o",
+            "--no-figures",
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("tolerance 0: exactly the references"),
+        "{}",
+        stderr(&o)
+    );
+    let rep = Report::read_json(&d.path().join("o/metrics.json")).unwrap();
+    let ev = &rep.evaluation;
+    assert_eq!(ev.queries_with_true_match, 12);
+    assert!(
+        ev.ground_truth.detail.contains("12 of 30 queries"),
+        "{}",
+        ev.ground_truth.detail
+    );
+    assert_eq!(ev.methods[0].recall_at_1, 1.0);
+    assert!(rep
+        .provenance
+        .inputs
+        .iter()
+        .any(|i| i.role == "ground-truth"));
+    // Issue 19: an unnamed experiment is said so, not `dataset ?, ? → ?`.
+    let md = std::fs::read_to_string(d.path().join("o/report.md")).unwrap();
+    assert!(
+        md.contains("- **Experiment:** not named (--dataset"),
+        "{md}"
+    );
+
+    // The CSV form: query 5's true places are 9 and 11, so the perfect method
+    // (which names 5) is wrong there unless a tolerance reaches 5 from 9.
+    let csv: String = (0..30)
+        .flat_map(|q| match q {
+            5 => vec!["5,9".to_string(), "5,11".to_string()],
+            q => vec![format!("{q},{q}")],
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(d.path().join("gt.csv"), format!("query,reference\n{csv}\n")).unwrap();
+    for (tol, r1) in [(None, 29.0 / 30.0), (Some("4"), 1.0)] {
+        let out = format!("c{}", tol.unwrap_or("0"));
+        let mut args = vec![
+            "evaluate",
+            "--method",
+            "P=perfect",
+            "--ground-truth",
+            "gt.csv",
+        ];
+        if let Some(t) = tol {
+            args.extend(["--tolerance", t]);
+        }
+        args.extend(["--out", &out, "--no-figures"]);
+        let o = run(&args, d.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rep = Report::read_json(&d.path().join(&out).join("metrics.json")).unwrap();
+        let r = rep.evaluation.methods[0].recall_at_1;
+        assert!((r - r1).abs() < 1e-12, "tolerance {tol:?}: recall@1 {r}");
+    }
+
+    // A reference past the traversal (1-based indices, say) is an error naming it.
+    std::fs::write(d.path().join("bad.csv"), "0,30\n").unwrap();
+    let o = run(
+        &[
+            "evaluate",
+            "--method",
+            "P=perfect",
+            "--ground-truth",
+            "bad.csv",
+            "--out",
+            "b",
+            "--no-figures",
+        ],
+        d.path(),
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("bad.csv: reference 30 is listed"),
+        "{}",
+        stderr(&o)
+    );
+}

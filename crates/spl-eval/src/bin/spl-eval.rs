@@ -14,7 +14,8 @@ use spl_eval::{
 };
 use std::path::{Path, PathBuf};
 
-/// Frame tolerance when neither `--tolerance` nor `--metres` is given.
+/// Frame tolerance when no ground-truth option is given (stated in the
+/// report and on the terminal).
 const DEFAULT_TOLERANCE: usize = 10;
 
 /// Evaluate place-recognition outputs exactly as SPEC §5 says, for every method alike.
@@ -93,8 +94,8 @@ struct EvaluateArgs {
     matches: Vec<String>,
 
     /// Frame ground truth: a match is correct when |predicted − true reference| ≤ N frames.
-    /// Default 10 when neither --tolerance nor --metres is given; the report and the terminal
-    /// then say that the default was used.
+    /// Default 10 when no ground-truth option is given (the report and the terminal then say
+    /// so); 0 with --ground-truth (exactly the listed references).
     #[arg(long, value_name = "N", conflicts_with = "metres")]
     tolerance: Option<usize>,
     /// Frame ground truth: the true reference of query j is j + N (e.g. −(TW−1) when rows are
@@ -106,10 +107,18 @@ struct EvaluateArgs {
         default_value_t = 0
     )]
     query_offset: i64,
-    /// Frame ground truth from a `query,reference` CSV (queries not listed, or with an empty
-    /// reference, have no true match).
-    #[arg(long, value_name = "FILE", conflicts_with = "query_offset")]
+    /// Frame ground truth from a `query,reference` CSV: one row per correct reference (a query
+    /// may have several rows); queries not listed, or with an empty reference, have no true
+    /// match. Needs --tolerance (use 0 for exactly the listed references).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["query_offset", "ground_truth"])]
     query_map: Option<PathBuf>,
+    /// Ground truth as a file of correct references per query, in the forms other benchmarks
+    /// ship: VPR-Bench's `ground_truth_new.npy` (a pickled object array of rows
+    /// `[query, [references]]`, read without Python) or a `query,reference` CSV as --query-map.
+    /// Indices are image positions in natural order (as spl-extract lists a folder). Exactly the
+    /// listed references count as correct unless --tolerance N widens each by N frames.
+    #[arg(long, value_name = "FILE.npy|FILE.csv", conflicts_with_all = ["query_offset", "metres", "ref_positions"])]
+    ground_truth: Option<PathBuf>,
     /// Number of reference places when no score matrix says it (default: the number of queries).
     #[arg(long, value_name = "N")]
     n_reference: Option<usize>,
@@ -417,8 +426,8 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
                     n_query
                 }
             };
-            let mapping = match &a.query_map {
-                Some(p) => {
+            let mapping = match (&a.query_map, &a.ground_truth) {
+                (Some(p), _) => {
                     inputs.push(InputFile::hash("", "query-map", p)?);
                     // Keyed by original query frame; when frames were skipped their
                     // number is not known, so any frame index is accepted.
@@ -427,17 +436,56 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
                         Some(_) => io::read_query_map_by_frame(p)?,
                     })
                 }
-                None if a.query_offset != 0 => QueryToReference::Offset(a.query_offset),
-                None => QueryToReference::Identity,
+                (None, Some(p)) => {
+                    inputs.push(InputFile::hash("", "ground-truth", p)?);
+                    let mut map = io::read_ground_truth(p)
+                        .with_context(|| format!("--ground-truth {}", p.display()))?;
+                    let n_frames = frames
+                        .query
+                        .as_ref()
+                        .and_then(|f| f.last().map(|&l| l + 1))
+                        .unwrap_or(n_query);
+                    if let Some(q) = (n_frames..map.len()).find(|&q| !map[q].is_empty()) {
+                        bail!(
+                            "--ground-truth {}: query {q} is listed, but the query has {n_frames} frames (0..{n_frames})",
+                            p.display()
+                        );
+                    }
+                    let worst = map.iter().flatten().max().copied();
+                    let last_ref = frames
+                        .reference
+                        .as_ref()
+                        .and_then(|f| f.last().copied())
+                        .unwrap_or(n_reference - 1);
+                    if let Some(r) = worst.filter(|&r| r > last_ref) {
+                        bail!(
+                            "--ground-truth {}: reference {r} is listed, but the reference's last place is {last_ref} (are the indices 1-based, or of another image list?)",
+                            p.display()
+                        );
+                    }
+                    map.resize(n_frames, Vec::new());
+                    QueryToReference::Map(map)
+                }
+                (None, None) if a.query_offset != 0 => QueryToReference::Offset(a.query_offset),
+                (None, None) => QueryToReference::Identity,
             };
-            let tolerance = a.tolerance.unwrap_or_else(|| {
-                let note = format!(
-                    "no --tolerance given: a match counts as correct within the default \
-                     {DEFAULT_TOLERANCE} frames"
-                );
-                notes.push(note);
-                DEFAULT_TOLERANCE
-            });
+            let tolerance = match (a.tolerance, &a.ground_truth) {
+                (Some(t), _) => t,
+                (None, Some(_)) => {
+                    notes.push(
+                        "tolerance 0: exactly the references the --ground-truth file lists count as correct"
+                            .into(),
+                    );
+                    0
+                }
+                (None, None) => {
+                    notes.push(format!(
+                        "no --tolerance given: a match counts as correct within the default \
+                         {DEFAULT_TOLERANCE} frames"
+                    ));
+                    DEFAULT_TOLERANCE
+                }
+            };
             GroundTruth::frames_of_rows(n_reference, n_query, tolerance, mapping, frames.clone())?
         }
     };
@@ -605,7 +653,7 @@ fn add_figure(
 fn print_summary(report: &Report, files: &Outputs) {
     let ev = &report.evaluation;
     for n in &report.provenance.experiment.notes {
-        if n.starts_with("no --tolerance given") {
+        if n.starts_with("no --tolerance given") || n.starts_with("tolerance 0: exactly") {
             eprintln!("spl-eval: {n}");
         }
     }
