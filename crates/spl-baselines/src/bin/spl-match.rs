@@ -54,7 +54,10 @@ enum Method {
         common: Common,
     },
     /// SeqSLAM exactly as OpenSeqSLAM: contrast-enhanced difference matrix, trajectory
-    /// search over velocities, ratio score. Confidence = 1 − ratio (ratio ≤ 0.9 ⇔ ≥ 0.1).
+    /// search over velocities, ratio score. matches.csv's confidence is 1 − ratio (ratio ≤ 0.9
+    /// ⇔ ≥ 0.1), not the column maximum of scores.npy (the negated trajectory scores, −∞ where
+    /// no trajectory reaches): a PR curve from scores.npy gives other numbers than spl-eval's
+    /// from matches.csv.
     Seqslam {
         /// Sequence length (even); a trajectory spans ds + 1 frames.
         #[arg(long, default_value_t = 10)]
@@ -148,15 +151,40 @@ enum Method {
 /// Difference matrix options of SeqSLAM and HMM.
 #[derive(Args, Debug)]
 struct DiffArgs {
-    /// How D is computed from descriptors: sad (OpenSeqSLAM, for pixels), cosine or l2.
-    #[arg(long, value_enum, default_value_t = Difference::Sad)]
-    difference: Difference,
+    /// How D is computed: sad (OpenSeqSLAM's, meant for patch-normalised pixels; the default),
+    /// cosine or l2. On CNN descriptors cosine is usually the better choice; spl-match says so
+    /// when the default meets a descriptor .npy.
+    #[arg(long, value_enum)]
+    difference: Option<Difference>,
     /// Skip local contrast enhancement.
     #[arg(long)]
     no_contrast: bool,
     /// Contrast-enhancement window R (even; R + 1 rows).
     #[arg(long, default_value_t = 10)]
     contrast_r: usize,
+}
+
+impl DiffArgs {
+    /// `--difference`, or `sad` with a note (printed after the run) when the
+    /// default meets descriptors (a `.npy` traversal) rather than images
+    /// (issue 19).
+    fn resolve(&self, method: &str, common: &Common, notes: &mut Vec<String>) -> Difference {
+        if let Some(d) = self.difference {
+            return d;
+        }
+        let npy = |p: &Option<PathBuf>| {
+            p.as_ref()
+                .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy")))
+        };
+        if npy(&common.reference) || npy(&common.query) {
+            notes.push(format!(
+                "spl-match {method}: note: --difference sad (the default, OpenSeqSLAM's for \
+                 patch-normalised pixels) on descriptors; --difference cosine usually suits CNN \
+                 descriptors better"
+            ));
+        }
+        Difference::Sad
+    }
 }
 
 #[derive(Args, Debug)]
@@ -173,7 +201,10 @@ struct Common {
     /// What --matrix holds.
     #[arg(long, value_enum, default_value_t = MatrixKind::Difference, requires = "matrix")]
     matrix_kind: MatrixKind,
-    /// Resize images to WIDTHxHEIGHT before patch normalisation (OpenSeqSLAM: 64x32).
+    /// Resize images to WIDTHxHEIGHT before patch normalisation. Default: no resize, images
+    /// at their own size, which is not OpenSeqSLAM's setting: it resizes to 64x32 (pass
+    /// --resize 64x32), and native-size images can score far lower (about half the AUC on a
+    /// 160x120 indoor route).
     #[arg(long, value_name = "WxH", value_parser = parse_size)]
     resize: Option<(u32, u32)>,
     /// Side of the patch-normalisation patches.
@@ -222,6 +253,7 @@ fn real_main() -> Result<()> {
     let (cli, settings) = spl_core::record::parse_args::<Cli>();
     let record = spl_core::record::RunRecord::start("spl-match", env!("CARGO_PKG_VERSION"))
         .with_settings(settings);
+    let mut notes = Vec::new();
     let (spec, common) = match cli.method {
         Method::Pairwise { metric, common } => (
             MethodSpec::Pairwise(PairwiseParams::new().metric(metric)),
@@ -243,7 +275,7 @@ fn real_main() -> Result<()> {
                     .vmax(vmax)
                     .r_window(r_window)
                     .window(window)
-                    .difference(diff.difference)
+                    .difference(diff.resolve("seqslam", &common, &mut notes))
                     .contrast_enhancement(!diff.no_contrast)
                     .contrast_r(diff.contrast_r),
             ),
@@ -268,7 +300,7 @@ fn real_main() -> Result<()> {
                     .p_advance(p_advance)
                     .place_prior(!no_place_prior)
                     .r_window(r_window)
-                    .difference(diff.difference)
+                    .difference(diff.resolve("hmm", &common, &mut notes))
                     .contrast_enhancement(!diff.no_contrast)
                     .contrast_r(diff.contrast_r),
             ),
@@ -367,6 +399,9 @@ fn real_main() -> Result<()> {
                 f.last().map_or(0, |&l| l + 1 - f.len())
             );
         }
+    }
+    for n in notes {
+        eprintln!("{n}");
     }
     Ok(())
 }

@@ -79,6 +79,34 @@ fn every_method_writes_scores_matches_and_sidecar() {
     assert_eq!(argmax, m.best[20].unwrap().reference);
 }
 
+/// Issue 19: SeqSLAM's and HMM's default difference (sad, for pixels) on
+/// descriptors is said, once; an explicit --difference says nothing.
+#[test]
+fn the_pixel_difference_on_descriptors_is_noted() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = fixture(dir.path());
+    for (method, extra, noted) in [
+        ("seqslam", None, true),
+        ("hmm", None, true),
+        ("seqslam", Some("sad"), false),
+    ] {
+        let out = dir.path().join(format!("{method}-{noted}"));
+        let mut args = vec![method, "--reference", &r, "--query", &q, "--quiet"];
+        if let Some(d) = extra {
+            args.extend(["--difference", d]);
+        }
+        args.extend(["--out", out.to_str().unwrap()]);
+        let o = spl_match(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(
+            stderr(&o).contains("--difference cosine usually suits CNN descriptors"),
+            noted,
+            "{method} {extra:?}: {}",
+            stderr(&o)
+        );
+    }
+}
+
 #[test]
 fn refuses_to_overwrite_without_force() {
     let dir = tempfile::tempdir().unwrap();
