@@ -398,9 +398,9 @@ mod tests {
             Some(&[0, 1, 2, 3, 5, 6, 7, 8, 9][..])
         );
         assert!(
-            ev.queries.describe().ends_with("0..=3, 5..=9"),
+            ev.queries.summary().ends_with("0..=3, 5..=9"),
             "{}",
-            ev.queries.describe()
+            ev.queries.summary()
         );
 
         // Rows taken as frames (the old behaviour): columns 4..=8 are judged

@@ -337,7 +337,7 @@ pub fn caption(report: &Report) -> Vec<String> {
             report.experiment_line()
         ),
         format!("ground truth: {}", report.ground_truth_line()),
-        format!("queries: {}", shorten(&ev.queries.describe(), 150)),
+        format!("queries: {}", shorten(&ev.queries.summary(), 150)),
     ];
     let inputs: Vec<String> = report
         .provenance

@@ -141,7 +141,7 @@ impl QuerySet {
 
     /// One line for reports: rule, count and ranges.
     pub fn describe(&self) -> String {
-        let mut d = self.describe_set();
+        let mut d = self.summary();
         if self.rule == "common" && self.len() < self.n_query {
             d.push_str(&format!(
                 "; {} queries left out because a method did not match them (a sequence method \
@@ -153,7 +153,8 @@ impl QuerySet {
         d
     }
 
-    fn describe_set(&self) -> String {
+    /// The set alone, e.g. `97 queries of 111 (common): 14..=110`, for captions.
+    pub fn summary(&self) -> String {
         match &self.frames {
             None => format!(
                 "{} queries of {} ({}): {}",

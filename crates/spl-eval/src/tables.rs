@@ -188,7 +188,7 @@ pub fn multi_run_tables(reports: &[Report]) -> String {
             s,
             "| {c} | `{}` | {} | {} | {} | {} |",
             r.evaluation.convention,
-            r.evaluation.queries.describe(),
+            r.evaluation.queries.summary(),
             r.ground_truth_line(),
             r.provenance.experiment.weights.as_deref().unwrap_or("?"),
             r.provenance.tool_line()

@@ -22,7 +22,7 @@ pub(super) fn experiments(o: &mut String, all: &[Evaluated], run_dir: &Path) {
             let _ = writeln!(
                 o,
                 "Queries: {}. Ground truth: {}.\n",
-                r.evaluation.queries.describe(),
+                r.evaluation.queries.summary(),
                 r.ground_truth_line()
             );
         } else {
