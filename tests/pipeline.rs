@@ -825,3 +825,138 @@ fn reproduce_gardens_point_from_extraction() {
         "{stages:?}"
     );
 }
+
+/// `spl run` on two folders of images (issue 19): 4:3 images, no positions,
+/// ground truth as a `query,reference` CSV with two references per query;
+/// the report says what it chose, its results table is what spl-eval
+/// measured, and a second run reuses every stage.
+#[test]
+fn spl_run_on_two_image_folders_writes_its_report() {
+    let tmp = work_dir("spl-run");
+    let bin = snapshot_tools(&tmp.path().join("bin"));
+    let frames = 20;
+    let reference = write_traversal(&tmp.path().join("day"), frames, 0, 96, 72);
+    let query = write_traversal(&tmp.path().join("night"), frames, 2, 96, 72);
+    // Query j is at reference j and j + 1 (two correct places each).
+    let gt: String = (0..frames)
+        .flat_map(|j| {
+            [
+                format!("{j},{j}"),
+                format!("{j},{}", (j + 1).min(frames - 1)),
+            ]
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(
+        tmp.path().join("gt.csv"),
+        format!("query,reference\n{gt}\n"),
+    )
+    .unwrap();
+    let out = tmp.path().join("results");
+    let spl_run = |name: &str| {
+        let mut c = std::process::Command::new(bin.join("spl"));
+        c.env_remove("SPL_WEIGHTS")
+            .arg("run")
+            .arg("--reference")
+            .arg(&reference)
+            .arg("--query")
+            .arg(&query)
+            .arg("--ground-truth")
+            .arg(tmp.path().join("gt.csv"))
+            .args([
+                "--epochs", "2", "--tw", "4", "--device", "cpu", "--run", name,
+            ])
+            .arg("--weights")
+            .arg(default_weights())
+            .arg("--bin-dir")
+            .arg(&bin)
+            .arg("--out")
+            .arg(&out);
+        String::from_utf8_lossy(&run_ok(&mut c).stderr).into_owned()
+    };
+    let t0 = Instant::now();
+    let log = spl_run("first");
+    eprintln!("first spl run: {:.1} s", t0.elapsed().as_secs_f64());
+    assert!(log.contains("[spl run "), "{log}");
+    let report = std::fs::read_to_string(out.join("first/REPORT.md")).unwrap();
+    for said in [
+        "# Sequential Place Learning — your route",
+        "changes their aspect ratio by 25 %",
+        "gt.csv lists (indices of the images in natural order), exactly those (tolerance 0)",
+        "none given, so only the learned model on descriptors alone (SPL-descriptors-only) runs",
+        "NOT the paper's weights",
+    ] {
+        assert!(
+            report.contains(said),
+            "the report does not say `{said}`:\n{report}"
+        );
+    }
+    let rows = table(&report, "## Results").expect("a results table");
+    let labels: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "SPL-descriptors-only",
+            "Pairwise",
+            "SeqSLAM-cosine",
+            "SeqSLAM-SAD-pixels",
+            "DD",
+            "HMM",
+            "ABLE",
+            "OPR"
+        ]
+    );
+    // The table is what spl-eval measured, one decimal in percent.
+    let eval_dir = std::fs::read_dir(out.join("cache"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("eval-route-")
+        })
+        .expect("the evaluation stage");
+    let m = json(&eval_dir.join("metrics.json"));
+    assert!(
+        m["evaluation"]["ground_truth"]["detail"]
+            .as_str()
+            .unwrap()
+            .contains(&format!(
+                "{frames} of {frames} queries with a true reference, {} true references",
+                2 * frames - 1
+            )),
+        "{}",
+        m["evaluation"]["ground_truth"]
+    );
+    for (row, method) in rows
+        .iter()
+        .zip(m["evaluation"]["methods"].as_array().unwrap())
+    {
+        assert_eq!(row[0], method["label"].as_str().unwrap());
+        let auc: f64 = row[1].parse().unwrap();
+        assert!(
+            (auc - 100.0 * method["auc"].as_f64().unwrap()).abs() <= 0.051,
+            "{row:?}"
+        );
+    }
+    // The fixture's night is its day darkened: single-frame matching finds it.
+    let pairwise: f64 = rows[1][1].parse().unwrap();
+    assert!(pairwise >= 80.0, "Pairwise AUC {pairwise} %");
+    for f in [
+        "figures/route-pr.png",
+        "figures/route-strip.png",
+        "record.json",
+    ] {
+        assert_file(&out.join("first").join(f));
+    }
+
+    let t1 = Instant::now();
+    spl_run("second");
+    eprintln!("second spl run: {:.1} s", t1.elapsed().as_secs_f64());
+    let second = std::fs::read_to_string(out.join("second/REPORT.md")).unwrap();
+    let statuses = stage_statuses(&second);
+    assert_eq!(statuses.len(), 12, "{statuses:?}");
+    assert!(statuses.values().all(|s| s == "cached"), "{statuses:?}");
+    assert_eq!(table(&second, "## Results"), Some(rows));
+}

@@ -98,7 +98,8 @@ fn image_folder(
 }
 
 /// Writes a loaded traversal's positions for the tools; with a projection,
-/// GPS degrees become local metres (`-positions-m.csv`).
+/// GPS degrees become local metres (`-positions-m.csv`). A traversal
+/// without positions (a route given to `spl run` without them) has none.
 pub(crate) fn prepare(
     cache: &StageCache,
     dataset: &str,
@@ -106,10 +107,37 @@ pub(crate) fn prepare(
     t: spl_data::Traversal,
     projection: Option<&spl_data::LocalProjection>,
 ) -> Result<TraversalInputs> {
-    let pos = t
-        .positions
-        .as_ref()
-        .with_context(|| format!("{dataset}/{traversal} has no positions"))?;
+    let (positions, xy) = match &t.positions {
+        Some(pos) => {
+            let file = write_positions(cache, dataset, traversal, pos, projection)?;
+            (Some(file.0), file.1)
+        }
+        None => (None, ndarray::Array2::zeros((0, 2))),
+    };
+    let images_sha = cache.files_sha(&t.images)?;
+    let image_dir = image_folder(
+        cache,
+        &format!("{dataset}-{traversal}"),
+        &t.images,
+        &images_sha,
+    )?;
+    Ok(TraversalInputs {
+        images_sha,
+        positions,
+        image_dir,
+        images: t.images,
+        xy,
+    })
+}
+
+/// `inputs/<dataset>-<traversal>-positions[-m].csv` and what it holds.
+fn write_positions(
+    cache: &StageCache,
+    dataset: &str,
+    traversal: &str,
+    pos: &spl_data::Positions,
+    projection: Option<&spl_data::LocalProjection>,
+) -> Result<(PositionsFile, ndarray::Array2<f64>)> {
     let (pos, suffix) = match projection {
         Some(p) => (
             pos.to_metres(p)
@@ -124,23 +152,11 @@ pub(crate) fn prepare(
         .join(format!("{dataset}-{traversal}-positions{suffix}.csv"));
     spl_core::positions::write(&path, pos.data.view())
         .with_context(|| format!("{dataset}/{traversal}: writing its positions for the tools"))?;
-    let images_sha = cache.files_sha(&t.images)?;
-    let image_dir = image_folder(
-        cache,
-        &format!("{dataset}-{traversal}"),
-        &t.images,
-        &images_sha,
-    )?;
-    Ok(TraversalInputs {
-        images_sha,
-        positions: Some(PositionsFile {
-            sha: cache.file_sha(&path)?,
-            path,
-        }),
-        image_dir,
-        images: t.images,
-        xy: pos.data,
-    })
+    let file = PositionsFile {
+        sha: cache.file_sha(&path)?,
+        path,
+    };
+    Ok((file, pos.data))
 }
 
 #[cfg(test)]

@@ -31,6 +31,103 @@ enum Cmd {
     /// OUT/RUN/REPORT.md; stages are cached in OUT/cache/ by the hash of their
     /// inputs, so a second run reuses them and an interrupted one resumes.
     Reproduce(ReproduceArgs),
+    /// Your own route: two folders of images to one report.
+    ///
+    /// Extracts VGG16-NetVLAD descriptors of both folders (images in natural
+    /// order of their names), trains the learned models the inputs allow on
+    /// the reference (SPL, the DeepSeqSLAM baseline and the ablations when
+    /// both sides have positions; SPL on descriptors alone otherwise),
+    /// localises the query, runs every classical method (pairwise, SeqSLAM,
+    /// Delta Descriptors, HMM, ABLE, OPR) on the same descriptors, evaluates
+    /// them together and writes OUT/RUN/REPORT.md with the table, the
+    /// precision-recall curves and the qualitative strip. Ground truth: query
+    /// image j shows reference image j within --tolerance frames (default 2,
+    /// stated in the report), a --ground-truth file (VPR-Bench .npy or
+    /// query,reference CSV), or --radius metres from the positions. The same
+    /// cached stages as `spl reproduce` (OUT/cache/), so a second run reuses
+    /// them.
+    ///
+    /// Example: spl run --reference route/day --query route/night --out results
+    Run(RunArgs),
+}
+
+/// The options `spl run` shares with `spl reproduce`.
+#[derive(clap::Args, Debug)]
+struct Common {
+    /// Output folder: OUT/RUN/REPORT.md and the stage cache OUT/cache/.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// Run name (default: the UTC start time).
+    #[arg(long)]
+    run: Option<String>,
+    /// Encoder weights manifest (NAME.json beside NAME.safetensors).
+    #[arg(
+        long,
+        env = "SPL_WEIGHTS",
+        default_value = "models/built/offline-hed-vgg16-netvlad8-gp-dayright.json"
+    )]
+    weights: PathBuf,
+    /// Folder holding spl-extract, spl-train, spl-localize, spl-match, spl-eval (default: next to `spl`).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+    /// Parallel jobs (default: the number of cores; at least 1).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    jobs: Option<u32>,
+    /// Threads per job (libtorch / rayon; at least 1). One thread per job and one job per core is fastest on a busy machine.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    threads_per_job: u32,
+    /// Device for extraction, training and localisation.
+    #[arg(long, value_enum, default_value_t = Device::Auto)]
+    device: Device,
+    /// Encoder precision. Unlike spl-extract (default auto), the default is fp32 so that a
+    /// report made on an AMX machine and one made on an AVX2-only machine agree.
+    #[arg(long, value_enum, default_value_t = Precision::Fp32)]
+    precision: Precision,
+    /// TW (paper: 10).
+    #[arg(long, default_value_t = 10)]
+    tw: usize,
+    /// Print the plan (stages, cached or not, skipped experiments) and stop.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Reference traversal: a folder of images (.png, .jpg, .jpeg; natural order of names).
+    #[arg(long, value_name = "DIR")]
+    reference: PathBuf,
+    /// Query traversal: a folder of images, as --reference.
+    #[arg(long, value_name = "DIR")]
+    query: PathBuf,
+    /// Reference positions: one x,y row per reference image (CSV, header optional; or .npy
+    /// [frames × 2]). With --query-positions, SPL and the baseline run too.
+    #[arg(long, value_name = "FILE", requires = "query_positions")]
+    reference_positions: Option<PathBuf>,
+    /// Query positions, as --reference-positions.
+    #[arg(long, value_name = "FILE", requires = "reference_positions")]
+    query_positions: Option<PathBuf>,
+    /// Positions are latitude,longitude in degrees (projected to local metres).
+    #[arg(long, requires = "reference_positions")]
+    lat_lon: bool,
+    /// Ground truth: the correct references of each query, as VPR-Bench's ground_truth_new.npy
+    /// or a query,reference CSV (several rows per query allowed). Exactly those count unless
+    /// --tolerance widens them.
+    #[arg(long, value_name = "FILE", conflicts_with = "radius")]
+    ground_truth: Option<PathBuf>,
+    /// Frames of tolerance: query image j shows reference image j, a match within N frames is
+    /// correct (default 2 without --ground-truth; the report states it). With --ground-truth,
+    /// widens each listed reference by N frames.
+    #[arg(long, value_name = "N", conflicts_with = "radius")]
+    tolerance: Option<usize>,
+    /// Ground truth by position: a match within this many metres of the query is correct
+    /// (needs both positions files).
+    #[arg(long, value_name = "METRES", requires = "reference_positions")]
+    radius: Option<f64>,
+    /// Training epochs of the learned models (the paper: 200 for ~200 frames).
+    #[arg(long, default_value_t = 200)]
+    epochs: usize,
+    #[command(flatten)]
+    common: Common,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -57,38 +154,6 @@ enum Precision {
 
 #[derive(clap::Args, Debug)]
 struct ReproduceArgs {
-    /// Output folder: OUT/RUN/REPORT.md and the stage cache OUT/cache/.
-    #[arg(long, default_value = "results")]
-    out: PathBuf,
-    /// Run name (default: the UTC start time).
-    #[arg(long)]
-    run: Option<String>,
-    /// Encoder weights manifest (NAME.json beside NAME.safetensors).
-    #[arg(
-        long,
-        env = "SPL_WEIGHTS",
-        default_value = "models/built/offline-hed-vgg16-netvlad8-gp-dayright.json"
-    )]
-    weights: PathBuf,
-    /// Folder holding spl-extract, spl-train, spl-localize, spl-match, spl-eval (default: next to `spl`).
-    #[arg(long)]
-    bin_dir: Option<PathBuf>,
-    /// Parallel jobs (default: the number of cores; at least 1).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
-    jobs: Option<u32>,
-    /// Threads per job (libtorch / rayon; at least 1). One thread per job and one job per core is fastest on a busy machine.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
-    threads_per_job: u32,
-    /// Device for extraction, training and localisation.
-    #[arg(long, value_enum, default_value_t = Device::Auto)]
-    device: Device,
-    /// Encoder precision. Unlike spl-extract (default auto), reproduce defaults to fp32 so that
-    /// a report made on an AMX machine and one made on an AVX2-only machine agree.
-    #[arg(long, value_enum, default_value_t = Precision::Fp32)]
-    precision: Precision,
-    /// TW (paper: 10).
-    #[arg(long, default_value_t = 10)]
-    tw: usize,
     /// Training epochs on Gardens Point (paper: 200).
     #[arg(long, default_value_t = 200)]
     gp_epochs: usize,
@@ -133,9 +198,8 @@ struct ReproduceArgs {
     /// descriptors only trained at each of these TWs (comma-separated, e.g. 1,2,4,6,8,10,12,14,16,18).
     #[arg(long, value_delimiter = ',', value_name = "TW,...")]
     tw_sweep: Vec<usize>,
-    /// Print the plan (stages, cached or not, skipped experiments) and stop.
-    #[arg(long)]
-    dry_run: bool,
+    #[command(flatten)]
+    common: Common,
 }
 
 fn main() {
@@ -149,39 +213,119 @@ fn real_main() -> Result<()> {
     let (cli, options) = spl_core::record::parse_args::<Cli>();
     match cli.command {
         Cmd::Reproduce(a) => reproduce(a, options),
+        Cmd::Run(a) => route(a, options),
     }
 }
+
+/// `spl run`.
+fn route(a: RunArgs, options: serde_json::Value) -> Result<()> {
+    use spl_cli::experiments::route::{Route, RouteTruth, Side, DEFAULT_TOLERANCE};
+    let c = &a.common;
+    let record = spl_core::record::RunRecord::start("spl run", env!("CARGO_PKG_VERSION"))
+        .with_settings(options);
+    if c.tw < 2 {
+        anyhow::bail!("--tw {} must be at least 2", c.tw);
+    }
+    if let Some(m) = a.radius.filter(|m| !(m.is_finite() && *m > 0.0)) {
+        anyhow::bail!("--radius {m}: must be a positive number of metres");
+    }
+    let truth = match (&a.ground_truth, a.radius) {
+        (Some(p), _) => RouteTruth::File {
+            path: p.clone(),
+            tolerance: a.tolerance,
+        },
+        (None, Some(m)) => RouteTruth::Radius(m),
+        (None, None) => RouteTruth::Tolerance(a.tolerance.unwrap_or(DEFAULT_TOLERANCE)),
+    };
+    let r = Route {
+        reference: Side {
+            images: a.reference.clone(),
+            positions: a.reference_positions.clone(),
+        },
+        query: Side {
+            images: a.query.clone(),
+            positions: a.query_positions.clone(),
+        },
+        truth,
+        lat_lon: a.lat_lon,
+    };
+    let mut s = settings(c);
+    s.large_epochs = a.epochs;
+    s.gp_epochs = a.epochs;
+    s.tolerance = a.tolerance.unwrap_or(DEFAULT_TOLERANCE);
+    let cache = cache(c)?.for_command("spl run");
+    let plan = spl_cli::experiments::route::build(&cache, &s, &r, c.dry_run)
+        .context("planning the route")?;
+    execute(
+        &cache,
+        &s,
+        &plan,
+        c,
+        record,
+        spl_cli::run_report::write_route,
+    )
+}
+
+/// The settings of `c` (both commands), the rest at `spl reproduce`'s
+/// defaults with every dataset, sweep and timing off.
+fn settings(c: &Common) -> Settings {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    Settings {
+        weights: c.weights.clone(),
+        tw: c.tw,
+        gp_epochs: 200,
+        nordland_epochs: 20,
+        nordland_batch: None,
+        large_epochs: 200,
+        tolerance: 2,
+        jobs: c.jobs.map_or(cores, |j| j as usize),
+        threads_per_job: c.threads_per_job as usize,
+        device: format!("{:?}", c.device).to_lowercase(),
+        precision: format!("{:?}", c.precision).to_lowercase(),
+        full: false,
+        gardens_point: false,
+        nordland: false,
+        oxford: false,
+        st_lucia: false,
+        timing: false,
+        sweeps: false,
+        tw_sweep: Vec::new(),
+    }
+}
+
+/// The stage cache of `c`: OUT/cache/, the tools from --bin-dir or beside `spl`.
+fn cache(c: &Common) -> Result<StageCache> {
+    let bin_dir = match &c.bin_dir {
+        Some(d) => d.clone(),
+        None => StageCache::default_bin_dir()?,
+    };
+    Ok(StageCache::new(bin_dir, c.out.join("cache")))
+}
+
+/// A report writer: `spl reproduce`'s or `spl run`'s.
+type WriteReport = fn(
+    &StageCache,
+    &Settings,
+    &spl_cli::plan::Plan,
+    &std::path::Path,
+    &spl_cli::run_report::RunInfo,
+) -> Result<PathBuf>;
 
 fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     if let Some(tw) = a.tw_sweep.iter().find(|&&t| t == 0) {
         anyhow::bail!("--tw-sweep {tw}: every TW must be at least 1");
     }
-    let mut record = spl_core::record::RunRecord::start("spl reproduce", env!("CARGO_PKG_VERSION"))
+    let c = &a.common;
+    let record = spl_core::record::RunRecord::start("spl reproduce", env!("CARGO_PKG_VERSION"))
         .with_settings(options);
-    let date = record.started_utc.clone();
-    let run = a
-        .run
-        .clone()
-        .unwrap_or_else(|| date.replace([':', '-'], ""));
-    let bin_dir = match &a.bin_dir {
-        Some(d) => d.clone(),
-        None => StageCache::default_bin_dir()?,
-    };
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
     let s = Settings {
-        weights: a.weights.clone(),
-        tw: a.tw,
         gp_epochs: a.gp_epochs,
         nordland_epochs: a.nordland_epochs,
         nordland_batch: (a.nordland_batch > 0).then_some(a.nordland_batch),
         large_epochs: a.large_epochs,
         tolerance: a.tolerance,
-        jobs: a.jobs.map_or(cores, |j| j as usize),
-        threads_per_job: a.threads_per_job as usize,
-        device: format!("{:?}", a.device).to_lowercase(),
-        precision: format!("{:?}", a.precision).to_lowercase(),
         full: a.full,
         gardens_point: !a.skip_gardens_point,
         nordland: !a.skip_nordland,
@@ -190,14 +334,33 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
         timing: !a.skip_timing,
         sweeps: !a.skip_sweeps,
         tw_sweep: a.tw_sweep.clone(),
+        ..settings(c)
     };
     if s.tw < 2 {
         anyhow::bail!("--tw {} must be at least 2", s.tw);
     }
-    let cache = StageCache::new(bin_dir, a.out.join("cache"));
+    let cache = cache(c)?;
     let plan =
-        spl_cli::experiments::build(&cache, &s, a.dry_run).context("planning the experiments")?;
-    if a.dry_run {
+        spl_cli::experiments::build(&cache, &s, c.dry_run).context("planning the experiments")?;
+    execute(&cache, &s, &plan, c, record, spl_cli::run_report::write)
+}
+
+/// Prints the plan (`--dry-run`), or runs it and writes the report and the
+/// run record: what both commands do once planned.
+fn execute(
+    cache: &StageCache,
+    s: &Settings,
+    plan: &spl_cli::plan::Plan,
+    c: &Common,
+    mut record: spl_core::record::RunRecord,
+    write_report: WriteReport,
+) -> Result<()> {
+    let date = record.started_utc.clone();
+    let run = c
+        .run
+        .clone()
+        .unwrap_or_else(|| date.replace([':', '-'], ""));
+    if c.dry_run {
         use std::fmt::Write as _;
         let mut o = String::new();
         writeln!(
@@ -249,8 +412,8 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
         s.jobs,
         s.threads_per_job
     ));
-    let result = spl_cli::run::run_plan(&cache, &s, &plan);
-    let run_dir = a.out.join(&run);
+    let result = spl_cli::run::run_plan(cache, s, plan);
+    let run_dir = c.out.join(&run);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
     let info = spl_cli::run_report::RunInfo {
         command: std::env::args().collect::<Vec<_>>().join(" "),
@@ -258,9 +421,9 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
         date,
         wall_s: cache.start.elapsed().as_secs_f64(),
     };
-    let report = spl_cli::run_report::write(&cache, &s, &plan, &run_dir, &info);
+    let report = write_report(cache, s, plan, &run_dir, &info);
     // What ran, resolved: the run record beside the report.
-    record.resolve("settings", &s);
+    record.resolve("settings", s);
     record.resolve("weights", plan.weights.line());
     let record_path = run_dir.join("record.json");
     let bytes = serde_json::to_vec_pretty(&record.to_value())?;

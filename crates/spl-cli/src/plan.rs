@@ -9,13 +9,16 @@ use anyhow::{Context, Result};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-/// The datasets of the paper (its tables' columns; `spl-eval --dataset`).
+/// The datasets of the paper (its tables' columns; `spl-eval --dataset`),
+/// and a user's own route (`spl run`), which the paper has no number for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PaperDataset {
     GardensPoint,
     Nordland,
     OxfordRobotCar,
     StLucia,
+    /// Two image folders given to `spl run`.
+    Route,
 }
 
 impl PaperDataset {
@@ -26,6 +29,7 @@ impl PaperDataset {
             PaperDataset::Nordland => "nordland",
             PaperDataset::OxfordRobotCar => "oxford_robotcar",
             PaperDataset::StLucia => "st_lucia",
+            PaperDataset::Route => "route",
         }
     }
 
@@ -36,6 +40,7 @@ impl PaperDataset {
             PaperDataset::Nordland => "Nordland",
             PaperDataset::OxfordRobotCar => "Oxford RobotCar",
             PaperDataset::StLucia => "St Lucia",
+            PaperDataset::Route => "your route",
         }
     }
 }

@@ -118,10 +118,12 @@ impl Planner<'_> {
             .iter()
             .map(|m| m.dir.file_name().and_then(|n| n.to_str()).unwrap_or(""))
             .collect();
-        let st = self.cache.stage(
-            name,
-            json!({"tool": self.tools.eval, "methods": keys, "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": args.to_args()}),
-        );
+        let mut key = json!({"tool": self.tools.eval, "methods": keys, "labels": methods.iter().map(|m| m.label.clone()).collect::<Vec<_>>(), "args": args.to_args()});
+        // Only when there is one: the keys of the other evaluations stay as they were.
+        if let Some(sha) = args.ground_truth.file_sha() {
+            key["ground_truth_sha256"] = json!(sha);
+        }
+        let st = self.cache.stage(name, key);
         let action = Action::Evaluate {
             methods: methods
                 .iter()

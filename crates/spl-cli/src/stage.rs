@@ -37,6 +37,8 @@ pub struct StageCache {
     pub start: Instant,
     /// Stage log (name, status, seconds), for the report.
     pub log: Mutex<Vec<StageRecord>>,
+    /// The command its progress lines name (`spl reproduce`, `spl run`).
+    pub command: &'static str,
 }
 
 /// One line of the stage log.
@@ -95,7 +97,14 @@ impl StageCache {
             hashes: Mutex::new(HashMap::new()),
             start: Instant::now(),
             log: Mutex::new(Vec::new()),
+            command: "spl reproduce",
         }
+    }
+
+    /// The same cache, its progress lines naming `command`.
+    pub fn for_command(mut self, command: &'static str) -> Self {
+        self.command = command;
+        self
     }
 
     /// The folder `spl` runs from (where `make build` puts every binary).
@@ -175,7 +184,7 @@ impl StageCache {
 
     /// A progress line on stderr.
     pub fn say(&self, msg: &str) {
-        eprintln!("[spl reproduce {}] {msg}", self.clock());
+        eprintln!("[{} {}] {msg}", self.command, self.clock());
     }
 
     /// Runs `body` in the stage's folder unless the stage finished before;

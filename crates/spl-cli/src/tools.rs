@@ -243,6 +243,14 @@ pub enum GroundTruth {
         reference_positions: PathBuf,
         query_positions: PathBuf,
     },
+    /// The correct references of each query listed in a file (`spl-eval
+    /// --ground-truth`: VPR-Bench `.npy` or `query,reference` CSV), widened
+    /// by `tolerance` frames when given; `sha`: the file's, for stage keys.
+    File {
+        path: PathBuf,
+        sha: String,
+        tolerance: Option<usize>,
+    },
 }
 
 impl GroundTruth {
@@ -251,13 +259,28 @@ impl GroundTruth {
         match self {
             GroundTruth::Frames(t) => format!("±{t} frames"),
             GroundTruth::Metres { metres, .. } => format!("within {metres} m (positions)"),
+            GroundTruth::File {
+                path, tolerance, ..
+            } => format!(
+                "the references {} lists{}",
+                path.display(),
+                tolerance.map_or(String::new(), |t| format!(", ±{t} frames"))
+            ),
+        }
+    }
+
+    /// The sha256 of a ground-truth file, when the ground truth is one.
+    pub fn file_sha(&self) -> Option<&str> {
+        match self {
+            GroundTruth::File { sha, .. } => Some(sha),
+            _ => None,
         }
     }
 
     /// The metre tolerance, when judged by position.
     pub fn metres(&self) -> Option<f64> {
         match self {
-            GroundTruth::Frames(_) => None,
+            GroundTruth::Frames(_) | GroundTruth::File { .. } => None,
             GroundTruth::Metres { metres, .. } => Some(*metres),
         }
     }
@@ -277,6 +300,15 @@ impl GroundTruth {
                 "--metres".into(),
                 metres.to_string(),
             ],
+            GroundTruth::File {
+                path, tolerance, ..
+            } => {
+                let mut a = vec!["--ground-truth".into(), path.display().to_string()];
+                if let Some(t) = tolerance {
+                    a.extend(["--tolerance".into(), t.to_string()]);
+                }
+                a
+            }
         }
     }
 }

@@ -16,6 +16,18 @@ fn help_lists_reproduce() {
     let o = spl().args(["reproduce", "--help"]).output().unwrap();
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("--dry-run") && s.contains("--full"), "{s}");
+    let o = spl().args(["run", "--help"]).output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    for opt in [
+        "--reference",
+        "--query-positions",
+        "--ground-truth",
+        "--tolerance",
+        "--radius",
+        "--dry-run",
+    ] {
+        assert!(s.contains(opt), "spl run --help lacks {opt}: {s}");
+    }
 }
 
 #[test]
@@ -507,4 +519,155 @@ fn oxford_extraction_demosaics_gbrg_and_gardens_point_does_not() {
             "{log}"
         );
     }
+}
+
+/// Two folders of `n` decodable PNGs (`ref/`, `qry/`) and positions files
+/// for them, for `spl run`'s plan.
+fn route_fixture(dir: &std::path::Path, n: usize) {
+    let png = spl_data::fixtures::png_bytes(16, 12);
+    for side in ["ref", "qry"] {
+        std::fs::create_dir_all(dir.join(side)).unwrap();
+        for i in 0..n {
+            std::fs::write(dir.join(side).join(format!("img{i}.png")), &png).unwrap();
+        }
+        let pos: String = (0..n).map(|i| format!("{},0\n", 3 * i)).collect();
+        std::fs::write(dir.join(format!("{side}.csv")), pos).unwrap();
+    }
+}
+
+/// `spl run --dry-run` in `dir` with `args`: (success, stdout, stderr).
+fn run_dry(dir: &std::path::Path, args: &[&str]) -> (bool, String, String) {
+    let w = fake_weights(dir);
+    let o = spl()
+        .args(["run", "--dry-run", "--reference", "ref", "--query", "qry"])
+        .arg("--weights")
+        .arg(&w)
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Issue 19: `spl run` plans what the inputs allow — without positions only
+/// the descriptor-only model beside the classical methods, saying why; with
+/// them SPL, the baseline and both ablations — and the ground truth given.
+#[test]
+fn spl_run_plans_what_the_inputs_allow() {
+    let tmp = tempfile::tempdir().unwrap();
+    route_fixture(tmp.path(), 12);
+    let (ok, out, err) = run_dry(tmp.path(), &[]);
+    assert!(ok, "{err}");
+    for stage in [
+        "extract-route-reference",
+        "extract-route-query",
+        "train-route-reference-spl-descriptors-only",
+        "localize-route-spl-descriptors-only",
+        "match-route-pairwise",
+        "match-route-seqslam-sad-pixels",
+        "match-route-opr",
+        "eval-route",
+    ] {
+        assert!(out.contains(stage), "no {stage}: {out}");
+    }
+    assert!(!out.contains("train-route-reference-spl "), "{out}");
+    assert!(
+        out.contains("experiment route: ref → qry — 8 methods, ground truth ±2 frames"),
+        "{out}"
+    );
+    assert!(
+        out.contains("skipped: SPL, the DeepSeqSLAM baseline"),
+        "{out}"
+    );
+
+    let (ok, out, err) = run_dry(
+        tmp.path(),
+        &[
+            "--reference-positions",
+            "ref.csv",
+            "--query-positions",
+            "qry.csv",
+            "--radius",
+            "5",
+        ],
+    );
+    assert!(ok, "{err}");
+    for label in [
+        "spl",
+        "bl-deepseqslam",
+        "spl-descriptors-only",
+        "spl-positions-only",
+    ] {
+        assert!(
+            out.contains(&format!("train-route-reference-{label} ")),
+            "{label}: {out}"
+        );
+    }
+    assert!(
+        out.contains("11 methods, ground truth within 5 m (positions)"),
+        "{out}"
+    );
+
+    std::fs::write(tmp.path().join("gt.csv"), "0,0\n0,1\n1,1\n").unwrap();
+    let (ok, out, err) = run_dry(
+        tmp.path(),
+        &["--ground-truth", "gt.csv", "--tolerance", "1"],
+    );
+    assert!(ok, "{err}");
+    assert!(out.contains("gt.csv lists, ±1 frames"), "{out}");
+    assert!(!tmp
+        .path()
+        .join("results/cache")
+        .read_dir()
+        .is_ok_and(|mut d| d.any(|e| e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .starts_with("eval-"))));
+}
+
+/// Bad route inputs fail before any work, naming the file or option.
+#[test]
+fn spl_run_refuses_bad_inputs_naming_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    route_fixture(tmp.path(), 6);
+    std::fs::write(tmp.path().join("short.csv"), "0,0\n1,0\n").unwrap();
+    let (ok, _, err) = run_dry(
+        tmp.path(),
+        &[
+            "--reference-positions",
+            "short.csv",
+            "--query-positions",
+            "qry.csv",
+        ],
+    );
+    assert!(!ok);
+    assert!(
+        err.contains("--reference-positions short.csv: 2 rows, but ref has 6 images"),
+        "{err}"
+    );
+    // One side's positions only, or a radius without positions: usage errors.
+    let (ok, _, err) = run_dry(tmp.path(), &["--query-positions", "qry.csv"]);
+    assert!(!ok && err.contains("--reference-positions"), "{err}");
+    let (ok, _, err) = run_dry(tmp.path(), &["--radius", "5"]);
+    assert!(!ok && err.contains("--reference-positions"), "{err}");
+    // An empty folder.
+    std::fs::create_dir_all(tmp.path().join("empty")).unwrap();
+    let w = fake_weights(tmp.path());
+    let o = spl()
+        .args(["run", "--dry-run", "--reference", "empty", "--query", "qry"])
+        .arg("--weights")
+        .arg(&w)
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("--reference empty: empty: no image files"),
+        "{err}"
+    );
 }

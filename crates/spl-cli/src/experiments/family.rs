@@ -181,6 +181,17 @@ pub(crate) struct Pairing<'b> {
 /// What a dataset adds to one pair after its evaluation is planned.
 pub(crate) type PairHook = fn(&mut Planner, &Pairing) -> Result<()>;
 
+/// How a [`Family`]'s matches are judged.
+#[derive(Clone, Debug)]
+pub(crate) enum Truth {
+    /// By frame index (aligned traversals), within `--tolerance` frames.
+    Frames,
+    /// By position, within this many metres.
+    Metres(f64),
+    /// As given (a ground-truth file of `spl run`).
+    File(GroundTruth),
+}
+
 /// One reference → query comparison of a [`Family`].
 pub(crate) struct PairSpec {
     /// Experiment id, the prefix of its stage names (`gp-dl-nr`).
@@ -212,8 +223,8 @@ pub(crate) struct Family {
     pub extra: Vec<ExtraModel>,
     pub epochs: usize,
     pub batch: Option<usize>,
-    /// Ground truth by position within this many metres, else by frame index.
-    pub metres: Option<f64>,
+    /// How matches are judged.
+    pub truth: Truth,
     /// The experiments' training line.
     pub training: String,
     pub costs: Costs,
@@ -245,7 +256,7 @@ impl Family {
             extra: Vec::new(),
             epochs: s.large_epochs,
             batch: None,
-            metres: None,
+            truth: Truth::Frames,
             training: super::dataset::training_beyond(s, None),
             costs: Costs::BY_FRAMES,
         }
@@ -397,13 +408,14 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
                 kind: MethodKind::Classical(c.args.method()),
             });
         }
-        let ground_truth = match f.metres {
-            Some(metres) => GroundTruth::Metres {
-                metres,
+        let ground_truth = match &f.truth {
+            Truth::Metres(metres) => GroundTruth::Metres {
+                metres: *metres,
                 reference_positions: rin.positions_file("ground truth by position")?.path.clone(),
                 query_positions: qin.positions_file("ground truth by position")?.path.clone(),
             },
-            None => GroundTruth::Frames(s.tolerance),
+            Truth::Frames => GroundTruth::Frames(s.tolerance),
+            Truth::File(gt) => gt.clone(),
         };
         let eval_args = EvalArgs {
             ground_truth: ground_truth.clone(),

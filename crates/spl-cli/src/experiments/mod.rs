@@ -16,6 +16,7 @@ mod nordland_64x32;
 mod nordland_full;
 mod nordland_gps;
 mod oxford;
+pub mod route;
 mod st_lucia;
 
 use crate::graph::{Action, Phase};
@@ -45,9 +46,10 @@ fn tool_sha(cache: &StageCache, name: &str, dry: bool) -> Result<String> {
     }
 }
 
-/// Builds the plan. With `dry`, missing tools do not stop planning.
-pub fn build(cache: &StageCache, s: &Settings, dry: bool) -> Result<Plan> {
-    let tools = ToolHashes {
+/// The tools' hashes, part of the stage keys (with `dry`, a missing tool
+/// is a placeholder, not an error).
+fn tool_hashes(cache: &StageCache, s: &Settings, dry: bool) -> Result<ToolHashes> {
+    Ok(ToolHashes {
         extract: tool_sha(cache, "spl-extract", dry)?,
         train: tool_sha(cache, "spl-train", dry)?,
         localize: tool_sha(cache, "spl-localize", dry)?,
@@ -58,11 +60,26 @@ pub fn build(cache: &StageCache, s: &Settings, dry: bool) -> Result<Plan> {
         } else {
             String::new()
         },
-    };
+    })
+}
+
+/// Sorts the stages by phase, the costliest first within one.
+fn sort_stages(plan: &mut Plan) {
+    plan.stages.sort_by(|a, b| {
+        a.phase.cmp(&b.phase).then(
+            b.cost
+                .partial_cmp(&a.cost)
+                .unwrap_or(std::cmp::Ordering::Equal),
+        )
+    });
+}
+
+/// Builds the plan. With `dry`, missing tools do not stop planning.
+pub fn build(cache: &StageCache, s: &Settings, dry: bool) -> Result<Plan> {
     let mut p = Planner {
         cache,
         s,
-        tools,
+        tools: tool_hashes(cache, s, dry)?,
         plan: Plan::default(),
     };
     for d in DATASETS {
@@ -73,13 +90,7 @@ pub fn build(cache: &StageCache, s: &Settings, dry: bool) -> Result<Plan> {
     }
     let mut plan = p.plan;
     skipped(&mut plan, s);
-    plan.stages.sort_by(|a, b| {
-        a.phase.cmp(&b.phase).then(
-            b.cost
-                .partial_cmp(&a.cost)
-                .unwrap_or(std::cmp::Ordering::Equal),
-        )
-    });
+    sort_stages(&mut plan);
     Ok(plan)
 }
 

@@ -129,7 +129,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         extra: Vec::new(),
         epochs: s.nordland_epochs,
         batch: s.nordland_batch,
-        metres: None,
+        truth: family::Truth::Frames,
         training: format!(
             "{} epochs, {}, Adam lr 1e-3, plateau on top-1, TW {}, GPS standardised × 500, seed 0",
             s.nordland_epochs,

@@ -72,7 +72,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         })
         .collect();
     let f = Family {
-        metres: Some(st_lucia::TOLERANCE_M),
+        truth: family::Truth::Metres(st_lucia::TOLERANCE_M),
         ..Family::cnn(
             "st-lucia",
             PaperDataset::StLucia,

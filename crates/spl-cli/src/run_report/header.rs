@@ -1,6 +1,6 @@
 //! The report's head: title and run line, weights, data, settings.
 
-use super::select;
+use super::{select, RunInfo};
 use crate::plan::Plan;
 use crate::settings::Settings;
 use std::fmt::Write as _;
@@ -18,8 +18,14 @@ fn git_commit() -> String {
 
 /// The title, and the run line: run, date, command, machine, commit, and
 /// the seconds this invocation took.
-pub(super) fn title(o: &mut String, run: &str, date: &str, command: &str, wall_s: f64) {
-    let _ = writeln!(o, "# Sequential Place Learning — reproduction report\n");
+pub(super) fn title(o: &mut String, heading: &str, info: &super::RunInfo) {
+    let RunInfo {
+        run,
+        date,
+        command,
+        wall_s,
+    } = info;
+    let _ = writeln!(o, "# {heading}\n");
     let _ = writeln!(
         o,
         "Run `{}`, {} · `{}` · {} ({} logical cores) · git {} · this invocation took {:.1} min (stages reused from the cache count 0).\n",
@@ -55,11 +61,12 @@ pub(super) fn weights(o: &mut String, plan: &Plan) {
         if netvlad.len() > 1 {
             format!("NetVLAD-front-end ({})", netvlad.join(", "))
         } else {
-            netvlad
-                .first()
-                .copied()
-                .unwrap_or("Gardens Point")
-                .to_string()
+            match netvlad.first().copied() {
+                Some(n) if n == crate::plan::PaperDataset::Route.name() => {
+                    "descriptor-based".into()
+                }
+                n => n.unwrap_or("Gardens Point").to_string(),
+            }
         },
         plan.weights.line(),
         plan.weights.description,

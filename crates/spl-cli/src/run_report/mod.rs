@@ -20,6 +20,7 @@ mod figures;
 mod format;
 mod header;
 mod paper_tables;
+mod route;
 mod select;
 mod st_lucia;
 mod sweeps;
@@ -71,7 +72,11 @@ pub fn write(
     let timings = format::timings(plan);
     let mut failed = Vec::new();
     let mut o = String::new();
-    header::title(&mut o, &info.run, &info.date, &info.command, info.wall_s);
+    header::title(
+        &mut o,
+        "Sequential Place Learning — reproduction report",
+        info,
+    );
     header::weights(&mut o, plan);
     header::data(&mut o, plan);
     header::settings(&mut o, s);
@@ -97,6 +102,30 @@ pub fn write(
     closing::why_differ(&mut o, s, plan, &all);
     closing::stages(&mut o, ws);
     finish(&run_dir.join("REPORT.md"), &o, &failed)
+}
+
+/// Writes `run_dir/REPORT.md` of `spl run` (a user's route): what was
+/// chosen and why, the results table, the figures, what did not run.
+///
+/// Errors: as [`write`].
+pub fn write_route(
+    ws: &StageCache,
+    s: &Settings,
+    plan: &Plan,
+    run_dir: &Path,
+    info: &RunInfo,
+) -> Result<PathBuf> {
+    let all = format::reports(plan);
+    let mut o = String::new();
+    header::title(&mut o, "Sequential Place Learning — your route", info);
+    header::weights(&mut o, plan);
+    header::data(&mut o, plan);
+    route::settings(&mut o, s);
+    route::results(&mut o, &all);
+    figures::experiments(&mut o, &all, run_dir);
+    closing::skipped(&mut o, plan);
+    closing::stages(&mut o, ws);
+    finish(&run_dir.join("REPORT.md"), &o, &[])
 }
 
 /// Writes the report to `path`; then fails, naming them, if any figure

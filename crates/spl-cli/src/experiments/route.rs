@@ -1,0 +1,267 @@
+//! `spl run`: a user's own route — two image folders (reference and query),
+//! positions when the user has them, and ground truth in the form they have
+//! — planned as one experiment of the same stage graph as `spl reproduce`:
+//! descriptors of both folders, the learned models the inputs allow, every
+//! classical method on the same descriptors, one evaluation.
+
+use super::family::{self, Family, PairSpec, Truth, MODELS, SPL_DESCRIPTORS};
+use crate::inputs::prepare;
+use crate::plan::{PaperDataset, Plan, Skipped};
+use crate::planner::Planner;
+use crate::settings::Settings;
+use crate::stage::StageCache;
+use crate::tools::GroundTruth;
+use anyhow::{bail, Context, Result};
+use spl_data::{LocalProjection, PositionUnit, Positions, Traversal};
+use std::path::{Path, PathBuf};
+
+/// One side of a route: its image folder and, optionally, its positions
+/// (`x,y` or `latitude,longitude` rows, one per image in natural order).
+#[derive(Clone, Debug)]
+pub struct Side {
+    pub images: PathBuf,
+    pub positions: Option<PathBuf>,
+}
+
+/// How a route's matches are judged.
+#[derive(Clone, Debug)]
+pub enum RouteTruth {
+    /// Query image `j` shows the place of reference image `j`; a match
+    /// within this many frames is correct.
+    Tolerance(usize),
+    /// A file of correct references per query (VPR-Bench `.npy` or
+    /// `query,reference` CSV), widened by a tolerance when given.
+    File {
+        path: PathBuf,
+        tolerance: Option<usize>,
+    },
+    /// A match within this many metres of the query's position (needs both
+    /// sides' positions).
+    Radius(f64),
+}
+
+/// A route given to `spl run`.
+#[derive(Clone, Debug)]
+pub struct Route {
+    pub reference: Side,
+    pub query: Side,
+    pub truth: RouteTruth,
+    /// Positions are latitude, longitude in degrees (projected to local metres).
+    pub lat_lon: bool,
+}
+
+/// A side's images (natural order) and positions as a traversal.
+fn traversal(name: &str, side: &Side, lat_lon: bool) -> Result<Traversal> {
+    // An empty folder is an error there, naming it.
+    let images = spl_core::images::list_images(&side.images)
+        .with_context(|| format!("--{name} {}", side.images.display()))?;
+    let ids = images
+        .iter()
+        .map(|p| spl_data::frames::file_name(p))
+        .collect();
+    let positions = match &side.positions {
+        None => None,
+        Some(p) => {
+            let data = spl_core::positions::read(p)
+                .with_context(|| format!("--{name}-positions {}", p.display()))?;
+            if data.nrows() != images.len() {
+                bail!(
+                    "--{name}-positions {}: {} rows, but {} has {} images (one row per image, in natural order of the names)",
+                    p.display(),
+                    data.nrows(),
+                    side.images.display(),
+                    images.len()
+                );
+            }
+            let unit = if lat_lon {
+                PositionUnit::Degrees
+            } else {
+                PositionUnit::Metres
+            };
+            Some(
+                Positions::new(data, unit)
+                    .with_context(|| format!("--{name}-positions {}", p.display()))?,
+            )
+        }
+    };
+    Traversal::new("route", name, images, ids, positions, Vec::new())
+        .with_context(|| format!("--{name} {}", side.images.display()))
+}
+
+/// The aspect-ratio change of the 224×224 resize on a side's first image,
+/// as a line for the report.
+fn resize_line(name: &str, first: &Path) -> String {
+    match image::image_dimensions(first) {
+        Ok((w, h)) => {
+            // The squeeze of the longer side relative to the shorter one.
+            let aspect = 1.0 - (w.min(h) as f64 / w.max(h) as f64);
+            if aspect > 0.10 {
+                format!(
+                    "{name} images are {w}×{h}: the CNN's 224×224 resize (`--resize exact`, as in the paper's pipeline) changes their aspect ratio by {:.0} %",
+                    aspect * 100.0
+                )
+            } else {
+                format!("{name} images are {w}×{h}, resized to 224×224 for the CNN")
+            }
+        }
+        Err(e) => format!(
+            "{name}: the size of {} could not be read ({e})",
+            first.display()
+        ),
+    }
+}
+
+/// Builds the plan of `route`. With `dry`, missing tools do not stop planning.
+pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Result<Plan> {
+    let positions = (
+        route.reference.positions.is_some(),
+        route.query.positions.is_some(),
+    );
+    if positions.0 != positions.1 {
+        bail!(
+            "give positions for both sides (--reference-positions and --query-positions) or for neither: the learned models read the reference's at training and the query's at localisation"
+        );
+    }
+    let with_positions = positions.0;
+    if matches!(route.truth, RouteTruth::Radius(_)) && !with_positions {
+        bail!("--radius judges matches by position: it needs --reference-positions and --query-positions");
+    }
+    let reference = traversal("reference", &route.reference, route.lat_lon)?;
+    let query = traversal("query", &route.query, route.lat_lon)?;
+    let projection = if route.lat_lon && with_positions {
+        let all: Vec<&Positions> = [&reference, &query]
+            .iter()
+            .filter_map(|t| t.positions.as_ref())
+            .collect();
+        Some(
+            LocalProjection::fit(&all)
+                .context("--lat-lon: the positions are not latitude, longitude in degrees")?,
+        )
+    } else {
+        None
+    };
+    let mut p = Planner {
+        cache,
+        s,
+        tools: super::tool_hashes(cache, s, dry)?,
+        plan: Plan::default(),
+    };
+    let (nr, nq) = (reference.len(), query.len());
+    let lines = [
+        resize_line("reference", &reference.images[0]),
+        resize_line("query", &query.images[0]),
+    ];
+    let rin = prepare(cache, "route", "reference", reference, projection.as_ref())?;
+    let qin = prepare(cache, "route", "query", query, projection.as_ref())?;
+    let truth = match &route.truth {
+        RouteTruth::Tolerance(_) => Truth::Frames,
+        RouteTruth::Radius(m) => Truth::Metres(*m),
+        RouteTruth::File { path, tolerance } => Truth::File(GroundTruth::File {
+            path: std::path::absolute(path)
+                .with_context(|| format!("--ground-truth {}", path.display()))?,
+            sha: cache
+                .file_sha(path)
+                .with_context(|| format!("--ground-truth {}", path.display()))?,
+            tolerance: *tolerance,
+        }),
+    };
+    let truth_line = match &route.truth {
+        RouteTruth::Tolerance(t) => format!(
+            "by frame index: query image j shows the place of reference image j (natural order of the names), a match within ±{t} frames is correct (`--tolerance`; {} when not given)",
+            DEFAULT_TOLERANCE
+        ),
+        RouteTruth::File { path, tolerance } => format!(
+            "the correct references of each query as {} lists them (indices of the images in natural order){}",
+            path.display(),
+            match tolerance {
+                Some(t) => format!(", each widened by ±{t} frames (`--tolerance`)"),
+                None => ", exactly those (tolerance 0)".into(),
+            }
+        ),
+        RouteTruth::Radius(m) => format!(
+            "by position: a match within {m} m of the query's position is correct (`--radius`)"
+        ),
+    };
+    p.plan.data.push(format!(
+        "Reference: {} ({nr} images{}). Query: {} ({nq} images{}).",
+        route.reference.images.display(),
+        route
+            .reference
+            .positions
+            .as_ref()
+            .map_or(String::new(), |p| format!(", positions {}", p.display())),
+        route.query.images.display(),
+        route
+            .query
+            .positions
+            .as_ref()
+            .map_or(String::new(), |p| format!(", positions {}", p.display())),
+    ));
+    p.plan.data.push(format!(
+        "Positions: {}.",
+        match (with_positions, &projection) {
+            (false, _) => "none given, so only the learned model on descriptors alone (SPL-descriptors-only) runs beside the classical methods".to_string(),
+            (true, Some(pr)) => format!("latitude/longitude projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on the reference by spl-train", pr.lat0, pr.lon0),
+            (true, None) => "as given (planar, metres or any consistent unit), standardised per axis on the reference by spl-train".into(),
+        }
+    ));
+    p.plan.data.extend(lines.map(|l| format!("{l}.")));
+    p.plan.data.push(format!("Ground truth: {truth_line}."));
+    let pair = PairSpec {
+        id: "route".into(),
+        reference: "reference".into(),
+        query: "query".into(),
+        title: format!(
+            "{} → {}",
+            folder_name(&route.reference.images),
+            folder_name(&route.query.images)
+        ),
+        tables: Vec::new(),
+        hook: None,
+    };
+    let f = Family {
+        models: if with_positions {
+            MODELS.to_vec()
+        } else {
+            vec![SPL_DESCRIPTORS]
+        },
+        truth,
+        training: format!(
+            "{} epochs (`--epochs`), full batch (all windows), Adam lr 1e-3, plateau on top-1, TW {}, positions standardised, seed 0",
+            s.large_epochs, s.tw
+        ),
+        ..Family::cnn(
+            "route",
+            PaperDataset::Route,
+            vec![("reference".into(), rin), ("query".into(), qin)],
+            vec!["reference".into()],
+            vec![pair],
+            s,
+        )
+    };
+    family::plan(&mut p, &f)?;
+    let mut plan = p.plan;
+    if !with_positions {
+        plan.skipped.push(Skipped {
+            what: "SPL, the DeepSeqSLAM baseline and SPL on positions only".into(),
+            why: "they read positions; give --reference-positions and --query-positions (one x,y row per image) to run them".into(),
+        });
+    }
+    plan.skipped.push(Skipped {
+        what: "The paper's numbers".into(),
+        why: "the paper has none for this route; its tables are `spl reproduce`'s".into(),
+    });
+    super::sort_stages(&mut plan);
+    Ok(plan)
+}
+
+/// The frame tolerance of `spl run` when no ground truth is given.
+pub const DEFAULT_TOLERANCE: usize = 2;
+
+/// The last component of a folder, for the experiment's title.
+fn folder_name(p: &Path) -> String {
+    std::path::absolute(p)
+        .ok()
+        .and_then(|a| a.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| p.display().to_string())
+}
