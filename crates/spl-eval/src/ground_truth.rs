@@ -708,6 +708,11 @@ fn distance(coords: Coordinates, a: [f64; 2], b: [f64; 2]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `correct_ranges` as `(start, end)` pairs.
+    fn spans(v: &[(usize, usize)]) -> Option<Vec<std::ops::Range<usize>>> {
+        Some(v.iter().map(|&(a, b)| a..b).collect())
+    }
     use ndarray::array;
 
     #[test]
@@ -715,9 +720,9 @@ mod tests {
         let gt = GroundTruth::frames(10, 10, 2, QueryToReference::Identity).unwrap();
         assert!(gt.is_correct(5, 3) && gt.is_correct(5, 7));
         assert!(!gt.is_correct(5, 2) && !gt.is_correct(5, 8));
-        assert_eq!(gt.correct_ranges(5), Some(vec![3..8]));
-        assert_eq!(gt.correct_ranges(0), Some(vec![0..3]));
-        assert_eq!(gt.correct_ranges(9), Some(vec![7..10]));
+        assert_eq!(gt.correct_ranges(5), spans(&[(3, 8)]));
+        assert_eq!(gt.correct_ranges(0), spans(&[(0, 3)]));
+        assert_eq!(gt.correct_ranges(9), spans(&[(7, 10)]));
     }
 
     #[test]
@@ -730,7 +735,7 @@ mod tests {
             "r* = −1 is within 1 frame of reference 0"
         );
         assert!(gt.is_correct(2, 0) && !gt.is_correct(2, 1));
-        assert_eq!(gt.correct_ranges(0), Some(vec![0..0]));
+        assert_eq!(gt.correct_ranges(0), spans(&[(0, 0)]));
         assert_eq!(gt.true_place(2), None);
         assert_eq!(gt.true_place(5), Some(2));
     }
@@ -826,11 +831,11 @@ mod tests {
         assert!(gt.is_correct(3, 2), "row 2 is frame 3");
         assert!(!gt.is_correct(2, 2));
         assert!(!gt.has_true_match(2), "frame 2 has no row");
-        assert_eq!(gt.correct_ranges(2), Some(vec![2..2]));
+        assert_eq!(gt.correct_ranges(2), spans(&[(2, 2)]));
         assert_eq!(gt.true_place(2), None);
         assert_eq!(gt.true_place(4), Some(3));
         let wide = gt.with_tolerance(Tolerance::Frames(1)).unwrap();
-        assert_eq!(wide.correct_ranges(2), Some(vec![1..3]), "frames 1 and 3");
+        assert_eq!(wide.correct_ranges(2), spans(&[(1, 3)]), "frames 1 and 3");
         let info = gt.info();
         assert_eq!(info.skipped_frames.unwrap().reference, vec![2]);
     }
@@ -848,7 +853,7 @@ mod tests {
         assert!(gt.has_true_match(0) && !gt.has_true_match(1));
         // A tolerance widens every true place; the ranges may overlap.
         let wide = gt.with_tolerance(Tolerance::Frames(2)).unwrap();
-        assert_eq!(wide.correct_ranges(0), Some(vec![0..5, 4..9]));
+        assert_eq!(wide.correct_ranges(0), spans(&[(0, 5), (4, 9)]));
         let correct: Vec<usize> = (0..10).filter(|&r| wide.is_correct(0, r)).collect();
         assert_eq!(correct, (0..9).collect::<Vec<_>>());
         assert_eq!(
