@@ -951,6 +951,81 @@ fn spl_run_on_two_image_folders_writes_its_report() {
         assert_file(&out.join("first").join(f));
     }
 
+    // The same numbers by hand: each tool run as the README says, on the
+    // report's query set.
+    let hand = tmp.path().join("hand");
+    for (name, dir) in [("day", &reference), ("night", &query)] {
+        run_ok(
+            tool("spl-extract")
+                .arg("--weights")
+                .arg(default_weights())
+                .arg("--images")
+                .arg(dir)
+                .arg("--out")
+                .arg(hand.join(format!("{name}.npy")))
+                .args([
+                    "--precision",
+                    "fp32",
+                    "--device",
+                    "cpu",
+                    "--threads",
+                    "1",
+                    "--quiet",
+                ]),
+        );
+    }
+    for (method, extra) in [
+        ("pairwise", &[][..]),
+        ("seqslam", &["--difference", "cosine", "--ds", "4"][..]),
+    ] {
+        run_ok(
+            tool("spl-match")
+                .arg(method)
+                .args(extra)
+                .arg("--reference")
+                .arg(hand.join("day.npy"))
+                .arg("--query")
+                .arg(hand.join("night.npy"))
+                .arg("--out")
+                .arg(hand.join(method))
+                .args(["--threads", "1", "--quiet"]),
+        );
+    }
+    let queries: Vec<String> = m["evaluation"]["queries"]["indices"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|q| q.to_string())
+        .collect();
+    run_ok(
+        tool("spl-eval")
+            .arg("evaluate")
+            .arg(format!(
+                "--method=Pairwise={}",
+                hand.join("pairwise").display()
+            ))
+            .arg(format!(
+                "--method=SeqSLAM-cosine={}",
+                hand.join("seqslam").display()
+            ))
+            .arg("--ground-truth")
+            .arg(tmp.path().join("gt.csv"))
+            .args(["--queries", &queries.join(","), "--no-figures"])
+            .arg("--out")
+            .arg(hand.join("eval")),
+    );
+    let by_hand = json(&hand.join("eval/metrics.json"));
+    for method in by_hand["evaluation"]["methods"].as_array().unwrap() {
+        let label = method["label"].as_str().unwrap();
+        let row = rows.iter().find(|r| r[0] == label).unwrap();
+        let auc = 100.0 * method["auc"].as_f64().unwrap();
+        assert!(
+            (row[1].parse::<f64>().unwrap() - auc).abs() <= 0.051,
+            "{label}: the report says {} % AUC, the tools by hand {auc:.2} %",
+            row[1]
+        );
+    }
+
     let t1 = Instant::now();
     spl_run("second");
     eprintln!("second spl run: {:.1} s", t1.elapsed().as_secs_f64());

@@ -227,8 +227,14 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
         },
         truth,
         training: format!(
-            "{} epochs (`--epochs`), full batch (all windows), Adam lr 1e-3, plateau on top-1, TW {}, positions standardised, seed 0",
-            s.large_epochs, s.tw
+            "{} epochs (`--epochs`), full batch (all windows), Adam lr 1e-3, plateau on top-1, TW {}{}, seed 0",
+            s.large_epochs,
+            s.tw,
+            if with_positions {
+                ", positions standardised per axis on the reference"
+            } else {
+                ""
+            }
         ),
         ..Family::cnn(
             "route",
