@@ -223,6 +223,11 @@ fn dry_run(
         .env("SPL_DATA_MIRROR", mirror)
         .output()
         .unwrap();
+    outcome(&o)
+}
+
+/// (success, stdout, stderr) of a finished `spl`.
+fn outcome(o: &std::process::Output) -> (bool, String, String) {
     (
         o.status.success(),
         String::from_utf8_lossy(&o.stdout).into_owned(),
@@ -546,11 +551,7 @@ fn run_dry(dir: &std::path::Path, args: &[&str]) -> (bool, String, String) {
         .current_dir(dir)
         .output()
         .unwrap();
-    (
-        o.status.success(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
+    outcome(&o)
 }
 
 /// Issue 19: `spl run` plans what the inputs allow — without positions only
