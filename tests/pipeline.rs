@@ -882,7 +882,7 @@ fn spl_run_on_two_image_folders_writes_its_report() {
     for said in [
         "# Sequential Place Learning — your route",
         "changes their aspect ratio by 25 %",
-        "gt.csv lists (indices of the images in natural order), exactly those (tolerance 0)",
+        "gt.csv lists them (indices of the images in natural order), exactly those (tolerance 0)",
         "none given, so only the learned model on descriptors alone (SPL-descriptors-only) runs",
         "NOT the paper's weights",
     ] {

@@ -64,10 +64,22 @@ pub(super) fn results(o: &mut String, all: &[Evaluated]) {
         let best = ev
             .methods
             .iter()
-            .filter(|m| m.auc.is_finite())
-            .max_by(|a, b| a.auc.total_cmp(&b.auc));
-        if let Some(b) = best {
-            let _ = writeln!(o, "\nHighest AUC: **{}** ({} %).", b.label, pct(b.auc));
+            .map(|m| m.auc)
+            .filter(|a| a.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
+        let top: Vec<&str> = ev
+            .methods
+            .iter()
+            .filter(|m| m.auc == best)
+            .map(|m| m.label.as_str())
+            .collect();
+        if !top.is_empty() {
+            let _ = writeln!(
+                o,
+                "\nHighest AUC ({} %): **{}**.",
+                pct(best),
+                top.join("**, **")
+            );
         }
         let _ = writeln!(o);
     }
