@@ -7,6 +7,9 @@
 //!   other's;
 //! - `reproduce_on_fixtures_writes_the_report_and_reuses_its_stages`: `spl
 //!   reproduce` on a fixture data folder in the real layouts, twice.
+//! - `spl_run_on_two_image_folders_writes_its_report`: `spl run` on two
+//!   folders of images with a multi-reference ground truth, against the
+//!   tools run by hand, twice.
 //!
 //! Floats are compared by structure, range and consistency only: libtorch
 //! picks other kernels on other x86-64 CPUs, so the last bits differ.
