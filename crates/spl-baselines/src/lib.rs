@@ -4,7 +4,9 @@
 //! pairwise matching ([`pairwise`]), SeqSLAM exactly as OpenSeqSLAM ([`seqslam`]),
 //! Delta Descriptors ([`delta`]), an HMM/Viterbi sequence matcher after Hansen &
 //! Browning ([`hmm`]), ABLE's concatenated-sequence matching ([`able`]) and
-//! Vysotska & Stachniss's lazy graph search OPR ([`opr`]), plus the
+//! Vysotska & Stachniss's lazy graph search OPR ([`opr`]) and its offline
+//! shortest-path predecessor ISM ([`ism`]), Neubert et al.'s minicolumn
+//! network MCN ([`mcn`]), plus the
 //! patch-normalised pixel front-end that lets SeqSLAM run on raw images
 //! ([`pixel`]). Every method follows the same shape (linfa's): an `XParams`
 //! builder holding the reference defaults, `check()` that rejects invalid values
@@ -51,6 +53,8 @@ pub mod delta;
 pub mod difference;
 pub mod error;
 pub mod hmm;
+pub mod ism;
+pub mod mcn;
 pub mod naive;
 pub mod opr;
 pub mod pairwise;
@@ -65,6 +69,8 @@ pub use delta::{delta_descriptors, DeltaDescriptors, DeltaParams};
 pub use difference::{Difference, DifferenceSource};
 pub use error::{Error, Result};
 pub use hmm::{Hmm, HmmParams};
+pub use ism::{FanOutWindow, Ism, IsmParams, IsmSolution};
+pub use mcn::{Mcn, McnParams, McnTies};
 pub use opr::{Opr, OprOutput, OprParams};
 pub use pairwise::{Metric, Pairwise, PairwiseParams};
 pub use pixel::{PixelFrontEnd, PixelParams};

@@ -27,6 +27,8 @@ use crate::{
     Able, AbleParams, DeltaDescriptors, DeltaParams, Hmm, HmmParams, Opr, OprParams, Pairwise,
     PairwiseParams, SeqSlam, SeqSlamParams,
 };
+use crate::{Ism, IsmParams};
+use crate::{Mcn, McnParams};
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -47,6 +49,8 @@ pub enum MethodSpec {
     Hmm(HmmParams),
     Able(AbleParams),
     Opr(OprParams),
+    Ism(IsmParams),
+    Mcn(McnParams),
 }
 
 /// What a precomputed matrix holds.
@@ -106,6 +110,8 @@ enum Validated {
     Hmm(Hmm),
     Able(Able),
     Opr(Opr),
+    Ism(Ism),
+    Mcn(Mcn),
 }
 
 impl Validated {
@@ -117,6 +123,8 @@ impl Validated {
             Validated::Hmm(m) => m,
             Validated::Able(m) => m,
             Validated::Opr(m) => m,
+            Validated::Ism(m) => m,
+            Validated::Mcn(m) => m,
         }
     }
 }
@@ -139,6 +147,9 @@ impl MethodSpec {
             MethodSpec::Able(p) => Validated::Able(with_progress!(p.check()?)),
             // The lazy search is sequential and quick; it reports no progress.
             MethodSpec::Opr(p) => Validated::Opr(p.check()?),
+            // One dynamic programme over the matrix (about 1 s at 3,576 × 3,576); no progress.
+            MethodSpec::Ism(p) => Validated::Ism(p.check()?),
+            MethodSpec::Mcn(p) => Validated::Mcn(with_progress!(p.check()?)),
         })
     }
 }
@@ -246,6 +257,11 @@ fn check_matrix_input(m: &Validated, kind: MatrixKind) -> spl_core::Result<()> {
             "delta",
             "Delta Descriptors transform descriptor sequences; it cannot run on a precomputed matrix",
         )),
+        (Validated::Mcn(_), _) => Err(crate::validate::param(
+            "method",
+            "mcn",
+            "MCN encodes descriptors (sLSBH) and learns their sequence; it cannot run on a precomputed matrix",
+        )),
         (Validated::Opr(_), MatrixKind::Difference) => Err(crate::validate::param(
             "matrix_kind",
             "difference",
@@ -272,7 +288,14 @@ fn run_on_matrix(
         Validated::Hmm(h) => h.match_source(src.as_ref()),
         Validated::Able(a) => a.match_source(src.as_ref()),
         Validated::Opr(o) => o.match_similarity(d.view()),
-        Validated::Delta(_) => unreachable!("rejected by check_matrix_input"),
+        // A difference matrix is taken as ISM's costs, as the reference code takes its input.
+        Validated::Ism(i) => match kind {
+            MatrixKind::Similarity => i.match_similarity(d.view()),
+            MatrixKind::Difference => i.match_cost(d.view()),
+        },
+        Validated::Delta(_) | Validated::Mcn(_) => {
+            unreachable!("rejected by check_matrix_input")
+        }
     }
 }
 
@@ -409,6 +432,12 @@ fn confidence_meaning(m: &Validated) -> &'static str {
         }
         Validated::Opr(_) => {
             "−cost (−1/similarity) of the matched node; below −non_match_cost it is 'hidden'"
+        }
+        Validated::Ism(_) => {
+            "non_matching_cost − cost of the shortest path's node; ≤ 0: 'hidden' (non-matching)"
+        }
+        Validated::Mcn(_) => {
+            "Jaccard index of the winner cells of the query and its best reference (0…1)"
         }
         _ => "the best score of the query's column",
     }

@@ -11,11 +11,13 @@ use spl_baselines::{
     AbleDistance, AbleParams, DeltaParams, Difference, HmmParams, Metric, OprOutput, OprParams,
     PairwiseParams, PixelParams, SearchWindow, SeqSlamParams,
 };
+use spl_baselines::{FanOutWindow, IsmParams};
+use spl_baselines::{McnParams, McnTies};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Match a query traversal against a reference traversal with a classical method
-/// (pairwise, SeqSLAM, Delta Descriptors, HMM, ABLE, OPR), writing the same outputs as
+/// (pairwise, SeqSLAM, Delta Descriptors, HMM, ABLE, OPR, ISM, MCN), writing the same outputs as
 /// SPL localisation into --out:
 ///
 ///   scores.npy   [reference × query] float32, higher = better, NaN = query not scored
@@ -143,6 +145,71 @@ enum Method {
         /// Final best path (the reference app's output) or online hypotheses.
         #[arg(long, value_enum, default_value_t = OprOutput::FinalPath)]
         output: OprOutput,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// ISM (Vysotska et al. 2015): the shortest path through the data-association graph over the
+    /// whole query traversal (offline), as the authors' image_sequence_matcher code finds it.
+    ///
+    /// Node cost: 1/cosine similarity (1/max(s, 1e-9)); with --matrix, a similarity matrix gets
+    /// the same, a difference matrix is used as the costs themselves (the reference code's input;
+    /// no negative values). matches.csv: the path's node for every query, confidence
+    /// non_matching_cost − cost (> 0: a match; ≤ 0: 'hidden', non-matching, ranked below every
+    /// match). scores.npy: −(accumulated cost of the cheapest path to each node), as for OPR;
+    /// only entries of one column compare.
+    Ism {
+        /// Fan-out K ≥ 1: how far the path may move through the reference per query frame (see
+        /// --fan-out-window). 5 as in the reference's demo.sh and README ("typical value is 5").
+        #[arg(long, default_value_t = 5)]
+        fan_out: usize,
+        /// Cost from which a path node is 'hidden' (non-matching) rather than a match. 6.0 as in
+        /// the reference's demo.sh; with costs 1/cosine, a similarity of 1/6.
+        #[arg(long, default_value_t = 6.0)]
+        non_matching_cost: f64,
+        /// reference: places r−K … r+K−1 of the next frame, the graph the reference code builds;
+        /// symmetric: r−K … r+K, as its docstring describes (and OPR builds).
+        #[arg(long, value_enum, default_value_t = FanOutWindow::Reference)]
+        fan_out_window: FanOutWindow,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// MCN (Neubert, Schubert & Protzel, RA-L 2019): sLSBH binary codes (seeded Gaussian random
+    /// projection, the largest and the smallest s·m projections set) feed a minicolumn network
+    /// that learns the reference sequence; it then runs on the query with learning off. scores.npy
+    /// holds the Jaccard index of the two frames' winner cells (0…1). Descriptors only (no
+    /// --matrix). Defaults from the ports of the authors' MATLAB (see the rustdoc of
+    /// spl_baselines::mcn).
+    Mcn {
+        /// Random projections m; codes have 2m bits.
+        #[arg(long, default_value_t = 4096)]
+        projection_dim: usize,
+        /// Fraction s of each half of the code that is set (round(s·m) bits).
+        #[arg(long, default_value_t = 0.25)]
+        sparsity: f64,
+        /// Cells per minicolumn.
+        #[arg(long, default_value_t = 32)]
+        cells_per_column: usize,
+        /// Feed-forward connections per minicolumn (drawn from a frame's set bits).
+        #[arg(long, default_value_t = 200)]
+        connections_per_column: usize,
+        /// Activity (fraction of connections on set bits) a column must exceed while learning.
+        #[arg(long, default_value_t = 0.75)]
+        min_column_activity: f64,
+        /// Fewest active columns per reference frame (k_min): new columns top them up.
+        #[arg(long, default_value_t = 50)]
+        columns_per_pattern: usize,
+        /// Most active columns kept per frame (k_max).
+        #[arg(long, default_value_t = 100)]
+        max_active_columns: usize,
+        /// Probability of a connection to a cell the column already predicts.
+        #[arg(long, default_value_t = 0.05)]
+        prob_additional_connection: f64,
+        /// Columns tied with the k_max-th activity: include all (MATLAB) or truncate to k_max.
+        #[arg(long, value_enum, default_value_t = McnTies::Include)]
+        ties: McnTies,
+        /// Seed of the projection and of the network's random draws.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         #[command(flatten)]
         common: Common,
     },
@@ -327,6 +394,48 @@ fn real_main() -> Result<()> {
                     .expansion_rate(expansion_rate)
                     .non_match_cost(non_match_cost)
                     .output(output),
+            ),
+            common,
+        ),
+        Method::Ism {
+            fan_out,
+            non_matching_cost,
+            fan_out_window,
+            common,
+        } => (
+            MethodSpec::Ism(
+                IsmParams::new()
+                    .fan_out(fan_out)
+                    .non_matching_cost(non_matching_cost)
+                    .window(fan_out_window),
+            ),
+            common,
+        ),
+        Method::Mcn {
+            projection_dim,
+            sparsity,
+            cells_per_column,
+            connections_per_column,
+            min_column_activity,
+            columns_per_pattern,
+            max_active_columns,
+            prob_additional_connection,
+            ties,
+            seed,
+            common,
+        } => (
+            MethodSpec::Mcn(
+                McnParams::new()
+                    .projection_dim(projection_dim)
+                    .sparsity(sparsity)
+                    .cells_per_column(cells_per_column)
+                    .connections_per_column(connections_per_column)
+                    .min_column_activity(min_column_activity)
+                    .columns_per_pattern(columns_per_pattern)
+                    .max_active_columns(max_active_columns)
+                    .prob_additional_connection(prob_additional_connection)
+                    .ties(ties)
+                    .seed(seed),
             ),
             common,
         ),

@@ -1,29 +1,10 @@
 //! Runs the real `spl-match` binary on small fixtures in temporary folders,
 //! so that the driver and the library cannot drift apart.
 
+use super::{mix, spl_match, stderr};
 use ndarray::Array2;
 use spl_core::{Matches, ScoreMatrix};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn spl_match(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spl-match"))
-        .args(args)
-        .output()
-        .expect("spl-match runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// splitmix64: a well-mixed hash, so that fixture frames have no periodic structure.
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E3779B97F4A7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-    z ^ (z >> 31)
-}
 
 /// Two aligned traversals of 40 frames × 16 dims with a distinctive pattern per frame.
 fn fixture(dir: &Path) -> (String, String) {

@@ -1,0 +1,1283 @@
+//! MCN: the minicolumn network of Neubert, Schubert & Protzel, "A Neurologically
+//! Inspired Sequence Processing Model for Mobile Robot Place Recognition",
+//! RA-L 2019 (building on Neubert, Ahmad & Protzel, KI 2018), on the shared
+//! descriptors.
+//!
+//! # What it computes
+//!
+//! 1. **sLSBH** (sparsified locality-sensitive binary hashing, [`slsbh`]): each
+//!    descriptor `x` is projected, `y = P·x` with `P` a `[m × dim]` Gaussian
+//!    matrix whose rows have unit length, and encoded as `2m` bits: bit `i` of
+//!    the first half is set for the `n = round(s·m)` largest `y_i`, bit `i` of
+//!    the second half for the `n` smallest (ties in `y` go to the lower `i`).
+//! 2. **Learning** on the reference traversal, one frame after another. The
+//!    network starts empty. A minicolumn has `connections_per_column` feed-forward
+//!    connections to input bits and `cells_per_column` cells; its activity on a
+//!    code is the fraction of its connections that land on set bits. Per frame:
+//!    the active columns are the up to `max_active_columns` most active ones whose
+//!    activity exceeds `min_column_activity`; when fewer than
+//!    `columns_per_pattern` qualify, new columns are created until there are that
+//!    many, each connected to `connections_per_column` bits drawn (with
+//!    replacement) from the frame's set bits. In each active column the cells
+//!    predicted by the previous frame become winner cells and predict their
+//!    successors; a column without a predicted cell *bursts*: every cell predicts,
+//!    and one winner cell is chosen among the cells with the fewest outgoing
+//!    connections (cells that won in the previous frame count `cells_per_column`
+//!    more; ties drawn at random). Then every previous winner cell learns a
+//!    connection to every current winner cell of another column, unless a cell
+//!    of its column already predicts that cell (then only with probability
+//!    `prob_additional_connection`), and the cells of bursting columns predict
+//!    again with what was just learned.
+//! 3. **Inference** on the query with learning off, starting from no
+//!    predictions: the active columns are the `max_active_columns` most active
+//!    (no threshold, no new columns); predicted cells win as above; a bursting
+//!    column's winners are all its cells that have outgoing connections (one
+//!    random cell if none has).
+//! 4. **Similarity** of reference `i` and query `j`: the Jaccard index of their
+//!    sets of winner cells, `|W_i ∩ W_j| / |W_i ∪ W_j|` ∈ [0, 1].
+//!
+//! Output: `scores` `[reference × query]`, higher = better, every query scored;
+//! matches are the best reference per query with that similarity as
+//! confidence (ties to the lowest reference).
+//!
+//! # Sources, and where they differ
+//!
+//! The authors' MATLAB release (`getLSBH.m`, the MCN class and demo) is not in
+//! the stored index this crate was written from; what it does is known here
+//! through two Python ports, which disagree in places:
+//!
+//! - `cappizzino/MCN-in-Python` (snapshot `bbf4712`), the KI 2018 model: its
+//!   `sLSBH.py` gives the code layout followed here (largest half first, then
+//!   smallest; as `get_lsbh` in the same author's `neoslam_ws`), and the
+//!   fixture checks the codes against it bit for bit. Its network
+//!   (`miniColumn.py`) has no inference mode, no `max_active_columns` and an
+//!   absolute activity threshold: it is the earlier model, not the one of the
+//!   RA-L paper, and is not followed.
+//! - `Rick0514/VPR_SMCN` (`main/MCN.py`, a re-implementation of the RA-L model
+//!   that its author checked against the MATLAB code, `main/check_MCN.py`): the
+//!   network, learning and inference above, and the Jaccard similarity
+//!   (`getSim`), are this port's. The fixture checks the winner cells and the
+//!   similarity matrix against it exactly. Where it departs from what the
+//!   MATLAB evidently does, this module follows the MATLAB:
+//!   - its `resetPredP` sets `prevP`, which the next `compute` overwrites with
+//!     `P` at once, so the query starts with the last reference frame's
+//!     predictions; here the query starts with none (the reset's intent);
+//!   - it keeps exactly `k` columns, ties at the k-th activity decided by
+//!     numpy's unstable `argsort`; the MATLAB (its comments survive in a later
+//!     version of cappizzino's port: "take the k most active columns plus
+//!     columns with same activity like kth-best column") keeps every column
+//!     tied with the k-th. That is the default here ([`McnTies::Include`]);
+//!     [`McnTies::Truncate`] keeps exactly `k`, ties to the higher column index,
+//!     which is the port under a stable sort (the fixture's setting).
+//!   - its projection matrix is uniform `rand`, not centred; here it is
+//!     Gaussian with unit rows, as locality-sensitive hashing needs.
+//!
+//! Active columns are processed in order of increasing activity (ties by
+//! increasing index), new columns last, as in the port; the order decides the
+//! random draws and which of two connections is learned first.
+//!
+//! Randomness: the projection (unless given, [`Mcn::with_projection`]) and the
+//! network (connections, tie draws, additional connections) come from
+//! SplitMix64 streams derived from `seed` ([`McnRng`], documented so that a
+//! fixture can replay them), so a run is reproducible bit for bit.
+//!
+//! Cost: the projection is one `f32` matrix product (`2·N·dim·m` flops). The
+//! network's column activities dominate: every frame is compared with every
+//! column (`N_columns · connections_per_column` look-ups per frame), with up
+//! to `columns_per_pattern` new columns per reference frame. They are computed
+//! for blocks of 32 frames at once, in parallel over columns (learning) and
+//! over query blocks (inference); the sequential cell logic is cheap.
+
+use crate::difference::Progress;
+use crate::validate;
+use ndarray::linalg::general_mat_mul;
+use ndarray::{Array2, ArrayView2, Axis, ShapeBuilder};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use spl_core::{Error, MatchOutput, Matcher, Result, ScoreMatrix};
+use std::collections::HashSet;
+use std::sync::Arc;
+
+/// How the `max_active_columns` most active columns are chosen when several tie
+/// at the k-th activity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum McnTies {
+    /// Keep every column tied with the k-th (the authors' MATLAB, default).
+    Include,
+    /// Keep exactly k; among equal activities the higher column index wins
+    /// (`Rick0514/VPR_SMCN` with a stable sort).
+    Truncate,
+}
+
+/// MCN's parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct McnParams {
+    pub(crate) projection_dim: usize,
+    pub(crate) sparsity: f64,
+    pub(crate) cells_per_column: usize,
+    pub(crate) connections_per_column: usize,
+    pub(crate) min_column_activity: f64,
+    pub(crate) columns_per_pattern: usize,
+    pub(crate) max_active_columns: usize,
+    pub(crate) prob_additional_connection: f64,
+    pub(crate) ties: McnTies,
+    pub(crate) seed: u64,
+}
+
+impl Default for McnParams {
+    fn default() -> Self {
+        McnParams {
+            projection_dim: 4096,
+            sparsity: 0.25,
+            cells_per_column: 32,
+            connections_per_column: 200,
+            min_column_activity: 0.75,
+            columns_per_pattern: 50,
+            max_active_columns: 100,
+            prob_additional_connection: 0.05,
+            ties: McnTies::Include,
+            seed: 0,
+        }
+    }
+}
+
+impl McnParams {
+    /// The defaults below.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Projections `m` (≥ 1); the code has `2m` bits. Default 4,096 (8,192
+    /// bits): `runMCN` of `Rick0514/VPR_SMCN` (`new_dims = 8192` bits, a
+    /// projection of `8192 // 2`).
+    pub fn projection_dim(mut self, m: usize) -> Self {
+        self.projection_dim = m;
+        self
+    }
+
+    /// Fraction `s` of each half of the code that is set, `n = round(s·m)`
+    /// (0 < s ≤ 1, n ≥ 1). Default 0.25: `getLSBH(·, P, 0.25)` in both
+    /// `Rick0514/VPR_SMCN` and cappizzino's `neoslam_ws` (the MCN-in-Python demo
+    /// passes `s = 2` percent for its 1,024-bit AlexNet codes).
+    pub fn sparsity(mut self, s: f64) -> Self {
+        self.sparsity = s;
+        self
+    }
+
+    /// Cells per minicolumn (≥ 1). Default 32 (`nCellPerCol = 32` in both ports).
+    pub fn cells_per_column(mut self, n: usize) -> Self {
+        self.cells_per_column = n;
+        self
+    }
+
+    /// Feed-forward connections per minicolumn (1…65,535). Default 200
+    /// (`nConPerCol = 200`, `Rick0514/VPR_SMCN`).
+    pub fn connections_per_column(mut self, n: usize) -> Self {
+        self.connections_per_column = n;
+        self
+    }
+
+    /// Activity (fraction of connections on set bits) a column must exceed to be
+    /// active while learning, in [0, 1]. Default 0.75 (`minColActivity = 0.75`,
+    /// `Rick0514/VPR_SMCN`, whose `eval_desc.py` notes 0.65 as the paper's value
+    /// for NetVLAD and 0.75 for AlexNet).
+    pub fn min_column_activity(mut self, a: f64) -> Self {
+        self.min_column_activity = a;
+        self
+    }
+
+    /// Columns active per reference frame at least, `k_min` (≥ 1): fewer
+    /// qualifying columns are topped up with new ones. Default 50
+    /// (`nColPerPattern = 50`, `Rick0514/VPR_SMCN`).
+    pub fn columns_per_pattern(mut self, n: usize) -> Self {
+        self.columns_per_pattern = n;
+        self
+    }
+
+    /// Most active columns kept per frame, `k_max` (≥ 1). Default 100
+    /// (`kActiveCol = 100`, `Rick0514/VPR_SMCN`; `kActiveColumn = 100`, "maximum
+    /// number of active minicolumns k_max", in cappizzino's ports).
+    pub fn max_active_columns(mut self, k: usize) -> Self {
+        self.max_active_columns = k;
+        self
+    }
+
+    /// Probability of learning a connection to a cell that another cell of the
+    /// same column already predicts, in [0, 1]. Default 0.05 (`probAddCon =
+    /// 0.05`, `probAdditionalCon = 0.05` in both ports).
+    pub fn prob_additional_connection(mut self, p: f64) -> Self {
+        self.prob_additional_connection = p;
+        self
+    }
+
+    /// Ties at the k-th activity. Default [`McnTies::Include`] (the MATLAB).
+    pub fn ties(mut self, t: McnTies) -> Self {
+        self.ties = t;
+        self
+    }
+
+    /// Seed of the projection and of the network's random draws. Default 0.
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// Validates; the error names the offending value.
+    pub fn check(&self) -> Result<Mcn> {
+        let positive = |name: &str, v: usize| {
+            if v == 0 {
+                Err(validate::param(name, v, "must be at least 1"))
+            } else {
+                Ok(())
+            }
+        };
+        positive("projection_dim", self.projection_dim)?;
+        positive("cells_per_column", self.cells_per_column)?;
+        positive("connections_per_column", self.connections_per_column)?;
+        positive("columns_per_pattern", self.columns_per_pattern)?;
+        positive("max_active_columns", self.max_active_columns)?;
+        if self.connections_per_column > u16::MAX as usize {
+            return Err(validate::param(
+                "connections_per_column",
+                self.connections_per_column,
+                "must be at most 65535",
+            ));
+        }
+        if self.projection_dim > (u32::MAX / 2) as usize {
+            return Err(validate::param(
+                "projection_dim",
+                self.projection_dim,
+                "is too large",
+            ));
+        }
+        validate::finite("sparsity", self.sparsity)?;
+        if !(self.sparsity > 0.0 && self.sparsity <= 1.0) {
+            return Err(validate::param(
+                "sparsity",
+                self.sparsity,
+                "must be in (0, 1]",
+            ));
+        }
+        if set_bits(self.projection_dim, self.sparsity) == 0 {
+            return Err(validate::param(
+                "sparsity",
+                self.sparsity,
+                format!(
+                    "sets round({} · {}) = 0 bits per half; raise it or projection_dim",
+                    self.sparsity, self.projection_dim
+                ),
+            ));
+        }
+        for (name, v) in [
+            ("min_column_activity", self.min_column_activity),
+            (
+                "prob_additional_connection",
+                self.prob_additional_connection,
+            ),
+        ] {
+            validate::finite(name, v)?;
+            if !(0.0..=1.0).contains(&v) {
+                return Err(validate::param(name, v, "must be in [0, 1]"));
+            }
+        }
+        Ok(Mcn {
+            params: self.clone(),
+            projection: None,
+            progress: None,
+        })
+    }
+}
+
+/// `n = round(s·m)`, clamped to `m`.
+fn set_bits(m: usize, s: f64) -> usize {
+    ((m as f64 * s).round() as usize).min(m)
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): `state += 0x9E3779B97F4A7C15`, then
+/// the output mix. The projection uses output `k` (counted from 1) of the
+/// stream seeded with `seed` for the `k`-th uniform; the network uses the
+/// stream seeded with `seed ^ NETWORK_STREAM`. `below(n)` is
+/// `(x · n) >> 64`; `unit()` is `(x >> 11) · 2⁻⁵³`.
+#[derive(Debug, Clone)]
+pub struct McnRng {
+    state: u64,
+}
+
+/// The network stream's seed offset (`"mcn_netw"` in ASCII).
+pub const NETWORK_STREAM: u64 = 0x6D63_6E5F_6E65_7477;
+
+const GOLDEN: u64 = 0x9E37_79B9_7F4A_7C15;
+
+fn splitmix_mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl McnRng {
+    /// The stream seeded with `seed`.
+    pub fn new(seed: u64) -> Self {
+        McnRng { state: seed }
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(GOLDEN);
+        splitmix_mix(self.state)
+    }
+
+    /// Uniform in `0..n` (`n ≥ 1`).
+    pub fn below(&mut self, n: usize) -> usize {
+        ((self.next_u64() as u128 * n as u128) >> 64) as usize
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+/// The default projection: `[m × dim]`, entry `(i, k)` a standard normal from
+/// the Box–Muller transform of the uniforms `2t + 1` and `2t + 2` of the seed's
+/// stream (`t = i·dim + k`; `u₁ = 1 − unit`, `z = √(−2 ln u₁)·cos(2π u₂)`),
+/// then every row scaled to unit length.
+pub fn gaussian_projection(m: usize, dim: usize, seed: u64) -> Array2<f32> {
+    let mut p = Array2::<f32>::zeros((m, dim));
+    p.axis_iter_mut(Axis(0))
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(i, mut row)| {
+            let unit = |k: u64| {
+                let x = splitmix_mix(seed.wrapping_add(k.wrapping_mul(GOLDEN)));
+                (x >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+            };
+            let mut norm = 0.0f64;
+            let mut vals = vec![0f64; dim];
+            for (k, v) in vals.iter_mut().enumerate() {
+                let t = (i * dim + k) as u64;
+                let u1 = 1.0 - unit(2 * t + 1);
+                let u2 = unit(2 * t + 2);
+                *v = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                norm += *v * *v;
+            }
+            let norm = norm.sqrt().max(f64::MIN_POSITIVE);
+            for (o, v) in row.iter_mut().zip(&vals) {
+                *o = (v / norm) as f32;
+            }
+        });
+    p
+}
+
+/// Binary codes of a traversal: `frames × bits`, as bit sets.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Codes {
+    bits: usize,
+    words: usize,
+    data: Vec<u64>,
+}
+
+impl Codes {
+    /// Codes from a 0/1 matrix `[frames × bits]` (any non-zero is a set bit).
+    pub fn from_dense(d: ArrayView2<u8>) -> Self {
+        let bits = d.ncols();
+        let words = bits.div_ceil(64);
+        let mut data = vec![0u64; d.nrows() * words];
+        for (t, row) in d.outer_iter().enumerate() {
+            for (b, &v) in row.iter().enumerate() {
+                if v != 0 {
+                    data[t * words + b / 64] |= 1 << (b % 64);
+                }
+            }
+        }
+        Codes { bits, words, data }
+    }
+
+    /// The codes as a 0/1 matrix `[frames × bits]`.
+    pub fn to_dense(&self) -> Array2<u8> {
+        Array2::from_shape_fn((self.frames(), self.bits), |(t, b)| self.get(t, b) as u8)
+    }
+
+    /// Number of frames.
+    pub fn frames(&self) -> usize {
+        self.data.len().checked_div(self.words).unwrap_or(0)
+    }
+
+    /// Bits per code.
+    pub fn bits(&self) -> usize {
+        self.bits
+    }
+
+    /// Whether bit `b` of frame `t` is set.
+    pub fn get(&self, t: usize, b: usize) -> bool {
+        (self.data[t * self.words + b / 64] >> (b % 64)) & 1 == 1
+    }
+
+    fn row(&self, t: usize) -> &[u64] {
+        &self.data[t * self.words..(t + 1) * self.words]
+    }
+
+    /// The set bits of frame `t`, ascending.
+    pub fn ones(&self, t: usize) -> Vec<u32> {
+        let mut out = Vec::new();
+        for (w, &word) in self.row(t).iter().enumerate() {
+            let mut x = word;
+            while x != 0 {
+                out.push((w * 64 + x.trailing_zeros() as usize) as u32);
+                x &= x - 1;
+            }
+        }
+        out
+    }
+}
+
+/// sLSBH codes of `descriptors` `[frames × dim]` under `projection` `[m × dim]`
+/// with sparsity `s` (see the module docs): `2m` bits per frame.
+pub fn slsbh(descriptors: ArrayView2<f32>, projection: ArrayView2<f32>, s: f64) -> Result<Codes> {
+    if projection.ncols() != descriptors.ncols() || projection.nrows() == 0 {
+        return Err(Error::Shape {
+            what: "sLSBH projection".into(),
+            expected: format!(
+                "[m ≥ 1, {}] (the descriptors' dimension)",
+                descriptors.ncols()
+            ),
+            got: format!("{:?}", projection.shape()),
+        });
+    }
+    let (n_frames, m) = (descriptors.nrows(), projection.nrows());
+    let n = set_bits(m, s).max(1);
+    let bits = 2 * m;
+    let words = bits.div_ceil(64);
+    let mut data = vec![0u64; n_frames * words];
+    const BLOCK: usize = 256;
+    data.par_chunks_mut(BLOCK * words)
+        .enumerate()
+        .for_each(|(b, out)| {
+            let rows = b * BLOCK..(b * BLOCK + BLOCK).min(n_frames);
+            let x = descriptors.slice_axis(Axis(0), rows.clone().into());
+            let mut y = Array2::<f32>::zeros((rows.len(), m));
+            general_mat_mul(1.0, &x, &projection.t(), 0.0, &mut y);
+            let mut idx: Vec<u32> = Vec::with_capacity(m);
+            for (r, yr) in y.outer_iter().enumerate() {
+                let yr = yr.as_slice().expect("row-major product");
+                let code = &mut out[r * words..(r + 1) * words];
+                // Largest n: descending value, ties to the lower index.
+                idx.clear();
+                idx.extend(0..m as u32);
+                let desc =
+                    |a: &u32, b: &u32| yr[*b as usize].total_cmp(&yr[*a as usize]).then(a.cmp(b));
+                if n < m {
+                    idx.select_nth_unstable_by(n - 1, desc);
+                }
+                for &i in &idx[..n] {
+                    code[i as usize / 64] |= 1 << (i % 64);
+                }
+                // Smallest n: ascending value, ties to the lower index.
+                let asc =
+                    |a: &u32, b: &u32| yr[*a as usize].total_cmp(&yr[*b as usize]).then(a.cmp(b));
+                if n < m {
+                    idx.select_nth_unstable_by(n - 1, asc);
+                }
+                for &i in &idx[..n] {
+                    let bit = m + i as usize;
+                    code[bit / 64] |= 1 << (bit % 64);
+                }
+            }
+        });
+    Ok(Codes { bits, words, data })
+}
+
+/// Validated MCN matcher.
+#[derive(Debug, Clone)]
+pub struct Mcn {
+    params: McnParams,
+    projection: Option<Arc<Array2<f32>>>,
+    progress: Option<Progress>,
+}
+
+/// The network's outputs for both traversals.
+#[derive(Debug, Clone)]
+pub struct McnRun {
+    /// Winner cells (`column · cells_per_column + cell`) of each reference frame,
+    /// in the order they won.
+    pub reference_winners: Vec<Vec<u32>>,
+    /// Winner cells of each query frame.
+    pub query_winners: Vec<Vec<u32>>,
+    /// Minicolumns created while learning.
+    pub columns: usize,
+    /// `[reference × query]` Jaccard similarities of the winner sets.
+    pub similarity: Array2<f32>,
+}
+
+/// Frames per block of the activity kernel.
+const LANES: usize = 32;
+
+/// The network while it runs.
+struct Network<'p> {
+    p: &'p McnParams,
+    /// `columns × connections_per_column` input bits.
+    ff: Vec<u32>,
+    columns: usize,
+    /// Outgoing prediction connections of each cell.
+    conn: Vec<Vec<u32>>,
+    /// `(column, target cell)` pairs some cell of the column predicts.
+    col_targets: HashSet<u64>,
+    pred: Vec<bool>,
+    pred_set: Vec<u32>,
+    prev_pred: Vec<bool>,
+    prev_pred_set: Vec<u32>,
+    winners: Vec<u32>,
+    prev_winners: Vec<u32>,
+    bursted: Vec<u32>,
+    rng: McnRng,
+}
+
+impl<'p> Network<'p> {
+    fn new(p: &'p McnParams) -> Self {
+        Network {
+            p,
+            ff: Vec::new(),
+            columns: 0,
+            conn: Vec::new(),
+            col_targets: HashSet::new(),
+            pred: Vec::new(),
+            pred_set: Vec::new(),
+            prev_pred: Vec::new(),
+            prev_pred_set: Vec::new(),
+            winners: Vec::new(),
+            prev_winners: Vec::new(),
+            bursted: Vec::new(),
+            rng: McnRng::new(p.seed ^ NETWORK_STREAM),
+        }
+    }
+
+    fn begin_frame(&mut self) {
+        std::mem::swap(&mut self.prev_winners, &mut self.winners);
+        self.winners.clear();
+        std::mem::swap(&mut self.prev_pred, &mut self.pred);
+        std::mem::swap(&mut self.prev_pred_set, &mut self.pred_set);
+        for &c in &self.pred_set {
+            self.pred[c as usize] = false;
+        }
+        self.pred_set.clear();
+        self.bursted.clear();
+    }
+
+    /// Forgets all predictions and winners (before the query).
+    fn reset_state(&mut self) {
+        for &c in &self.pred_set {
+            self.pred[c as usize] = false;
+        }
+        for &c in &self.prev_pred_set {
+            self.prev_pred[c as usize] = false;
+        }
+        self.pred_set.clear();
+        self.prev_pred_set.clear();
+        self.winners.clear();
+        self.prev_winners.clear();
+    }
+
+    fn new_column(&mut self, ones: &[u32]) -> u32 {
+        for _ in 0..self.p.connections_per_column {
+            let k = self.rng.below(ones.len());
+            self.ff.push(ones[k]);
+        }
+        let cells = self.p.cells_per_column;
+        self.conn.extend((0..cells).map(|_| Vec::new()));
+        self.pred.extend(std::iter::repeat_n(false, cells));
+        self.prev_pred.extend(std::iter::repeat_n(false, cells));
+        self.columns += 1;
+        (self.columns - 1) as u32
+    }
+
+    fn predict_from(&mut self, cell: usize) {
+        for &t in &self.conn[cell] {
+            if !self.pred[t as usize] {
+                self.pred[t as usize] = true;
+                self.pred_set.push(t);
+            }
+        }
+    }
+
+    fn predict_from_column(&mut self, col: usize) {
+        let cells = self.p.cells_per_column;
+        for cell in col * cells..(col + 1) * cells {
+            self.predict_from(cell);
+        }
+    }
+
+    /// The cell logic of one frame over `active` columns (in processing order).
+    fn step(&mut self, active: &[u32], learning: bool) {
+        let cells = self.p.cells_per_column;
+        for &col in active {
+            let col = col as usize;
+            let base = col * cells;
+            let mut any = false;
+            for cell in base..base + cells {
+                if self.prev_pred[cell] {
+                    any = true;
+                    self.predict_from(cell);
+                    self.winners.push(cell as u32);
+                }
+            }
+            if any {
+                continue;
+            }
+            // Burst.
+            self.bursted.push(col as u32);
+            self.predict_from_column(col);
+            if learning {
+                let mut n_con: Vec<usize> =
+                    (base..base + cells).map(|c| self.conn[c].len()).collect();
+                for &w in &self.prev_winners {
+                    if w as usize / cells == col {
+                        n_con[w as usize % cells] += cells;
+                    }
+                }
+                let min = *n_con.iter().min().expect("cells ≥ 1");
+                let candidates: Vec<usize> = (0..cells).filter(|&i| n_con[i] == min).collect();
+                let pick = if candidates.len() == 1 {
+                    candidates[0]
+                } else {
+                    candidates[self.rng.below(candidates.len())]
+                };
+                self.winners.push((base + pick) as u32);
+            } else {
+                let before = self.winners.len();
+                for cell in base..base + cells {
+                    if !self.conn[cell].is_empty() {
+                        self.winners.push(cell as u32);
+                    }
+                }
+                if self.winners.len() == before {
+                    let pick = self.rng.below(cells);
+                    self.winners.push((base + pick) as u32);
+                }
+            }
+        }
+        if learning {
+            self.learn();
+            for i in 0..self.bursted.len() {
+                let col = self.bursted[i] as usize;
+                self.predict_from_column(col);
+            }
+        }
+    }
+
+    fn learn(&mut self) {
+        let cells = self.p.cells_per_column;
+        for i in 0..self.prev_winners.len() {
+            let prev = self.prev_winners[i];
+            let prev_col = prev as usize / cells;
+            for j in 0..self.winners.len() {
+                let cur = self.winners[j];
+                if cur as usize / cells == prev_col {
+                    continue;
+                }
+                let key = ((prev_col as u64) << 32) | cur as u64;
+                let existing = self.col_targets.contains(&key);
+                if !existing || self.rng.unit() <= self.p.prob_additional_connection {
+                    let list = &mut self.conn[prev as usize];
+                    if !list.contains(&cur) {
+                        list.push(cur);
+                        self.col_targets.insert(key);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Activities (matching connections) of columns `cols` on the frames of a
+/// block: `table[b·LANES + j]` is bit `b` of the block's frame `j`; writes
+/// `out[(c − cols.start)·LANES + j]`.
+fn block_activity(ff: &[u32], n_con: usize, table: &[u8], out: &mut [u16]) {
+    let lane = |b: u32| -> &[u8; LANES] {
+        table[b as usize * LANES..(b as usize + 1) * LANES]
+            .try_into()
+            .expect("LANES entries")
+    };
+    for (col, o) in ff.chunks_exact(n_con).zip(out.chunks_exact_mut(LANES)) {
+        if n_con <= u8::MAX as usize {
+            // Byte lanes cannot overflow: at most n_con ≤ 255 ones are added.
+            let mut acc = [0u8; LANES];
+            for &b in col {
+                let t = lane(b);
+                for j in 0..LANES {
+                    acc[j] += t[j];
+                }
+            }
+            for (o, a) in o.iter_mut().zip(acc) {
+                *o = a as u16;
+            }
+        } else {
+            let mut acc = [0u16; LANES];
+            for &b in col {
+                let t = lane(b);
+                for j in 0..LANES {
+                    acc[j] += t[j] as u16;
+                }
+            }
+            o.copy_from_slice(&acc);
+        }
+    }
+}
+
+/// Activities of all `columns` on frames `frames` of `codes` (at most LANES),
+/// `[columns × LANES]`, in parallel over columns.
+fn activities(ff: &[u32], n_con: usize, codes: &Codes, frames: std::ops::Range<usize>) -> Vec<u16> {
+    let columns = ff.len() / n_con;
+    let mut table = vec![0u8; codes.bits * LANES];
+    for (j, t) in frames.enumerate() {
+        for b in codes.ones(t) {
+            table[b as usize * LANES + j] = 1;
+        }
+    }
+    let mut out = vec![0u16; columns * LANES];
+    const CHUNK: usize = 512;
+    out.par_chunks_mut(CHUNK * LANES)
+        .zip(ff.par_chunks(CHUNK * n_con))
+        .for_each(|(o, f)| block_activity(f, n_con, &table, o));
+    out
+}
+
+/// Activity of one column on one frame's bit set.
+fn column_activity(ff: &[u32], row: &[u64]) -> u16 {
+    ff.iter()
+        .map(|&b| ((row[b as usize / 64] >> (b % 64)) & 1) as u16)
+        .sum()
+}
+
+/// The active columns: the `k` highest activities (ties as `ties`) among the
+/// columns whose activity `a` passes `keep(a)`, ordered by increasing activity,
+/// then increasing index.
+fn select(
+    act: impl Fn(usize) -> u16,
+    columns: usize,
+    n_con: usize,
+    k: usize,
+    ties: McnTies,
+    keep: impl Fn(u16) -> bool,
+) -> Vec<u32> {
+    let mut hist = vec![0usize; n_con + 1];
+    for c in 0..columns {
+        let a = act(c);
+        if keep(a) {
+            hist[a as usize] += 1;
+        }
+    }
+    // The k-th highest activity and how many lie above it.
+    let (mut above, mut kth) = (0usize, None);
+    for v in (0..=n_con).rev() {
+        if above + hist[v] >= k {
+            kth = Some(v);
+            break;
+        }
+        above += hist[v];
+    }
+    let mut out: Vec<(u16, u32)> = Vec::new();
+    match kth {
+        None => {
+            for c in 0..columns {
+                let a = act(c);
+                if keep(a) {
+                    out.push((a, c as u32));
+                }
+            }
+        }
+        Some(v) => {
+            let mut tied = Vec::new();
+            for c in 0..columns {
+                let a = act(c);
+                if !keep(a) || (a as usize) < v {
+                    continue;
+                }
+                if a as usize > v {
+                    out.push((a, c as u32));
+                } else {
+                    tied.push(c as u32);
+                }
+            }
+            let take = match ties {
+                McnTies::Include => tied.len(),
+                McnTies::Truncate => k - above,
+            };
+            let skip = tied.len() - take;
+            out.extend(tied[skip..].iter().map(|&c| (v as u16, c)));
+        }
+    }
+    out.sort_unstable();
+    out.into_iter().map(|(_, c)| c).collect()
+}
+
+impl Mcn {
+    /// Uses `p` `[m × dim]` as the sLSBH projection instead of the seeded
+    /// Gaussian one (its `m` replaces `projection_dim`); checked against the
+    /// descriptors when matching.
+    pub fn with_projection(mut self, p: Array2<f32>) -> Result<Self> {
+        if p.nrows() == 0 || p.ncols() == 0 {
+            return Err(Error::Shape {
+                what: "sLSBH projection".into(),
+                expected: "[m ≥ 1, dim ≥ 1]".into(),
+                got: format!("{:?}", p.shape()),
+            });
+        }
+        if let Some((row, col, &value)) = p
+            .indexed_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|((r, c), v)| (r, c, v))
+        {
+            return Err(Error::NonFinite {
+                what: "sLSBH projection".into(),
+                row,
+                col,
+                value,
+            });
+        }
+        if set_bits(p.nrows(), self.params.sparsity) == 0 {
+            return Err(validate::param(
+                "sparsity",
+                self.params.sparsity,
+                format!("sets 0 bits per half of a {}-row projection", p.nrows()),
+            ));
+        }
+        self.params.projection_dim = p.nrows();
+        self.projection = Some(Arc::new(p));
+        Ok(self)
+    }
+
+    /// Reports progress (frames done, reference then query) to `p`.
+    pub fn with_progress(mut self, p: Progress) -> Self {
+        self.progress = Some(p);
+        self
+    }
+
+    /// The sLSBH codes of `descriptors` under this matcher's projection.
+    pub fn codes(&self, descriptors: ArrayView2<f32>) -> Result<Codes> {
+        match &self.projection {
+            Some(p) => slsbh(descriptors, p.view(), self.params.sparsity),
+            None => {
+                let p = gaussian_projection(
+                    self.params.projection_dim,
+                    descriptors.ncols(),
+                    self.params.seed,
+                );
+                slsbh(descriptors, p.view(), self.params.sparsity)
+            }
+        }
+    }
+
+    /// Runs the network on binary codes (learning on `reference`, inference on
+    /// `query`) and returns its winner cells and similarities.
+    pub fn run_codes(&self, reference: &Codes, query: &Codes) -> Result<McnRun> {
+        if reference.frames() == 0 || query.frames() == 0 {
+            return Err(Error::Shape {
+                what: "MCN codes".into(),
+                expected: "at least one reference and one query frame".into(),
+                got: format!("{} and {} frames", reference.frames(), query.frames()),
+            });
+        }
+        if reference.bits != query.bits {
+            return Err(Error::Shape {
+                what: "MCN query codes".into(),
+                expected: format!("{} bits like the reference", reference.bits),
+                got: format!("{} bits", query.bits),
+            });
+        }
+        for (what, c) in [("reference", reference), ("query", query)] {
+            if let Some(t) = (0..c.frames()).find(|&t| c.row(t).iter().all(|&w| w == 0)) {
+                return Err(Error::Shape {
+                    what: format!("MCN {what} codes"),
+                    expected: "at least one set bit per frame".into(),
+                    got: format!("frame {t} is all zeros"),
+                });
+            }
+        }
+        let p = &self.params;
+        let n_con = p.connections_per_column;
+        if let Some(pr) = &self.progress {
+            pr.begin(reference.frames() + query.frames());
+        }
+        let mut net = Network::new(p);
+        let mut reference_winners = Vec::with_capacity(reference.frames());
+        let threshold = p.min_column_activity;
+        for t0 in (0..reference.frames()).step_by(LANES) {
+            let t1 = (t0 + LANES).min(reference.frames());
+            let known = net.columns;
+            let block = activities(&net.ff, n_con, reference, t0..t1);
+            for t in t0..t1 {
+                let row = reference.row(t);
+                let ones = reference.ones(t);
+                let j = t - t0;
+                let fresh: Vec<u16> = (known..net.columns)
+                    .map(|c| column_activity(&net.ff[c * n_con..(c + 1) * n_con], row))
+                    .collect();
+                let act = |c: usize| {
+                    if c < known {
+                        block[c * LANES + j]
+                    } else {
+                        fresh[c - known]
+                    }
+                };
+                net.begin_frame();
+                let mut active =
+                    select(act, net.columns, n_con, p.max_active_columns, p.ties, |a| {
+                        a as f64 / n_con as f64 > threshold
+                    });
+                let missing = p.columns_per_pattern.saturating_sub(active.len());
+                for _ in 0..missing {
+                    let c = net.new_column(&ones);
+                    active.push(c);
+                }
+                net.step(&active, true);
+                reference_winners.push(net.winners.clone());
+            }
+            if let Some(pr) = &self.progress {
+                pr.add(t1 - t0);
+            }
+        }
+        // Inference: the active columns of every query frame (independent of
+        // the state), then the cell logic in order.
+        let blocks: Vec<usize> = (0..query.frames()).step_by(LANES).collect();
+        let actives: Vec<Vec<Vec<u32>>> = blocks
+            .par_iter()
+            .map(|&t0| {
+                let t1 = (t0 + LANES).min(query.frames());
+                let block = activities(&net.ff, n_con, query, t0..t1);
+                let out = (0..t1 - t0)
+                    .map(|j| {
+                        select(
+                            |c| block[c * LANES + j],
+                            net.columns,
+                            n_con,
+                            p.max_active_columns,
+                            p.ties,
+                            |_| true,
+                        )
+                    })
+                    .collect();
+                if let Some(pr) = &self.progress {
+                    pr.add(t1 - t0);
+                }
+                out
+            })
+            .collect();
+        net.reset_state();
+        let mut query_winners = Vec::with_capacity(query.frames());
+        for active in actives.iter().flatten() {
+            net.begin_frame();
+            net.step(active, false);
+            query_winners.push(net.winners.clone());
+        }
+        let similarity = jaccard(
+            &reference_winners,
+            &query_winners,
+            net.columns * p.cells_per_column,
+        );
+        Ok(McnRun {
+            reference_winners,
+            query_winners,
+            columns: net.columns,
+            similarity,
+        })
+    }
+}
+
+/// `[reference × query]` Jaccard indices of winner sets (column-major), through
+/// an inverted index from cells to the reference frames they won in.
+fn jaccard(reference: &[Vec<u32>], query: &[Vec<u32>], cells: usize) -> Array2<f32> {
+    let dedup = |w: &Vec<u32>| {
+        let mut w = w.clone();
+        w.sort_unstable();
+        w.dedup();
+        w
+    };
+    let reference: Vec<Vec<u32>> = reference.iter().map(dedup).collect();
+    let mut start = vec![0u32; cells + 1];
+    for w in &reference {
+        for &c in w {
+            start[c as usize + 1] += 1;
+        }
+    }
+    for i in 0..cells {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut frames = vec![0u32; start[cells] as usize];
+    for (r, w) in reference.iter().enumerate() {
+        for &c in w {
+            frames[fill[c as usize] as usize] = r as u32;
+            fill[c as usize] += 1;
+        }
+    }
+    let n_ref = reference.len();
+    let mut out = vec![0f32; n_ref * query.len()];
+    out.par_chunks_mut(n_ref)
+        .zip(query.par_iter())
+        .for_each_init(
+            || vec![0u32; n_ref],
+            |inter, (o, q)| {
+                let q = dedup(q);
+                for &c in &q {
+                    if (c as usize) < cells {
+                        let c = c as usize;
+                        for &r in &frames[start[c] as usize..start[c + 1] as usize] {
+                            inter[r as usize] += 1;
+                        }
+                    }
+                }
+                for (r, (o, i)) in o.iter_mut().zip(inter.iter_mut()).enumerate() {
+                    let union = reference[r].len() + q.len() - *i as usize;
+                    *o = if union == 0 {
+                        0.0
+                    } else {
+                        (*i as f64 / union as f64) as f32
+                    };
+                    *i = 0;
+                }
+            },
+        );
+    Array2::from_shape_vec((n_ref, query.len()).f(), out).expect("n_ref × n_q values")
+}
+
+impl Matcher for Mcn {
+    fn name(&self) -> String {
+        "mcn".into()
+    }
+
+    fn params(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(&self.params).expect("params serialise");
+        v["projection"] = serde_json::Value::from(if self.projection.is_some() {
+            "given"
+        } else {
+            "gaussian (seeded)"
+        });
+        v
+    }
+
+    fn match_traversals(
+        &self,
+        reference: ArrayView2<f32>,
+        query: ArrayView2<f32>,
+    ) -> Result<MatchOutput> {
+        validate::descriptor_pair(reference, query)?;
+        let (r, q) = match &self.projection {
+            Some(p) => (
+                slsbh(reference, p.view(), self.params.sparsity)?,
+                slsbh(query, p.view(), self.params.sparsity)?,
+            ),
+            None => {
+                let p = gaussian_projection(
+                    self.params.projection_dim,
+                    reference.ncols(),
+                    self.params.seed,
+                );
+                (
+                    slsbh(reference, p.view(), self.params.sparsity)?,
+                    slsbh(query, p.view(), self.params.sparsity)?,
+                )
+            }
+        };
+        let run = self.run_codes(&r, &q)?;
+        Ok(MatchOutput::from_scores(ScoreMatrix::new(run.similarity)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+
+    #[test]
+    fn slsbh_sets_the_largest_then_the_smallest_projections() {
+        // Identity projection: y = x. m = 4, s = 0.5 → n = 2.
+        let p = Array2::from_shape_fn((4, 4), |(i, j)| (i == j) as u8 as f32);
+        let x = array![[0.3f32, -1.0, 2.0, 0.1], [5.0, 4.0, 3.0, 2.0]];
+        let c = slsbh(x.view(), p.view(), 0.5).unwrap().to_dense();
+        assert_eq!(c.row(0).to_vec(), vec![1, 0, 1, 0, 0, 1, 0, 1]);
+        assert_eq!(c.row(1).to_vec(), vec![1, 1, 0, 0, 0, 0, 1, 1]);
+    }
+
+    #[test]
+    fn slsbh_breaks_ties_towards_the_lower_index() {
+        let p = Array2::from_shape_fn((4, 4), |(i, j)| (i == j) as u8 as f32);
+        let x = array![[1.0f32, 1.0, 1.0, 1.0]];
+        let c = slsbh(x.view(), p.view(), 0.25).unwrap().to_dense();
+        assert_eq!(c.row(0).to_vec(), vec![1, 0, 0, 0, 1, 0, 0, 0]);
+    }
+
+    #[test]
+    fn select_keeps_ties_or_truncates_to_the_higher_index() {
+        let act = [3u16, 5, 5, 1, 5, 4];
+        let f = |c: usize| act[c];
+        assert_eq!(
+            select(f, 6, 5, 2, McnTies::Include, |_| true),
+            vec![1, 2, 4]
+        );
+        assert_eq!(select(f, 6, 5, 2, McnTies::Truncate, |_| true), vec![2, 4]);
+        // Increasing activity, then index; the threshold filters first.
+        assert_eq!(
+            select(f, 6, 5, 4, McnTies::Truncate, |_| true),
+            vec![5, 1, 2, 4]
+        );
+        assert_eq!(
+            select(f, 6, 5, 10, McnTies::Include, |a| a > 3),
+            vec![5, 1, 2, 4]
+        );
+        assert!(select(f, 6, 5, 3, McnTies::Include, |a| a > 5).is_empty());
+    }
+
+    #[test]
+    fn block_activities_equal_per_frame_counts_in_both_lane_widths() {
+        let x = Array2::from_shape_fn((40, 16), |(i, j)| {
+            (splitmix_mix((i * 16 + j) as u64) >> 40) as f32 - 8.0e6
+        });
+        let p = gaussian_projection(128, 16, 1);
+        let codes = slsbh(x.view(), p.view(), 0.25).unwrap();
+        let mut rng = McnRng::new(5);
+        for n_con in [200usize, 300] {
+            let ff: Vec<u32> = (0..7 * n_con).map(|_| rng.below(256) as u32).collect();
+            let act = activities(&ff, n_con, &codes, 3..3 + LANES);
+            for c in 0..7 {
+                for j in 0..LANES {
+                    let want = column_activity(&ff[c * n_con..(c + 1) * n_con], codes.row(3 + j));
+                    assert_eq!(
+                        act[c * LANES + j],
+                        want,
+                        "n_con {n_con}, column {c}, frame {j}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rng_is_splitmix64() {
+        // The first outputs of SplitMix64 seeded with 0 (reference values of the algorithm).
+        let mut r = McnRng::new(0);
+        assert_eq!(r.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(r.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+        assert!((0..1000).all(|_| r.below(7) < 7));
+    }
+
+    #[test]
+    fn gaussian_projection_has_unit_rows_and_depends_on_the_seed() {
+        let p = gaussian_projection(8, 50, 3);
+        for row in p.outer_iter() {
+            let n: f32 = row.iter().map(|v| v * v).sum();
+            assert!((n - 1.0).abs() < 1e-5);
+        }
+        assert_eq!(p, gaussian_projection(8, 50, 3));
+        assert_ne!(p, gaussian_projection(8, 50, 4));
+    }
+
+    /// A hand-followed run: two reference frames with disjoint codes, one
+    /// column per pattern, one connection, two cells.
+    #[test]
+    fn learns_a_transition_and_replays_it() {
+        let params = McnParams::new()
+            .cells_per_column(2)
+            .connections_per_column(1)
+            .columns_per_pattern(1)
+            .max_active_columns(1)
+            .min_column_activity(0.5)
+            .prob_additional_connection(0.0);
+        let m = params.check().unwrap();
+        // Frame 0 sets bit 0 only, frame 1 bit 1 only.
+        let r = Codes::from_dense(array![[1u8, 0], [0, 1]].view());
+        let run = m.run_codes(&r, &r).unwrap();
+        // Learning: frame 0 creates column 0 (its one connection must be bit 0),
+        // which bursts with one of its two cells; frame 1 creates column 1.
+        assert_eq!(run.columns, 2);
+        let w0 = run.reference_winners[0][0];
+        let w1 = run.reference_winners[1][0];
+        assert_eq!((w0 / 2, w1 / 2), (0, 1));
+        // Inference, frame 0: column 0 bursts; its winners are the cells with
+        // outgoing connections, i.e. w0 (which learned w0 → w1).
+        assert_eq!(run.query_winners[0], vec![w0]);
+        // Frame 1: column 1 was predicted through w0 → w1, so w1 wins.
+        assert_eq!(run.query_winners[1], vec![w1]);
+        assert_eq!(run.similarity, array![[1.0f32, 0.0], [0.0, 1.0]]);
+    }
+
+    #[test]
+    fn matches_a_traversal_against_itself() {
+        let x = Array2::from_shape_fn((30, 24), |(i, j)| {
+            (splitmix_mix((i * 24 + j) as u64) >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+        });
+        let m = McnParams::new()
+            .projection_dim(64)
+            .columns_per_pattern(8)
+            .max_active_columns(16)
+            .connections_per_column(20)
+            .check()
+            .unwrap();
+        let out = m.match_traversals(x.view(), x.view()).unwrap();
+        for j in 0..30 {
+            assert_eq!(out.matches.best[j].unwrap().reference, j, "query {j}");
+        }
+        assert!(out.scores.scores.iter().all(|&v| (0.0..=1.0).contains(&v)));
+    }
+
+    #[test]
+    fn rejects_bad_parameters_naming_them() {
+        for (p, needle) in [
+            (McnParams::new().sparsity(0.0), "sparsity = 0"),
+            (McnParams::new().sparsity(1.5), "sparsity = 1.5"),
+            (
+                McnParams::new().projection_dim(2).sparsity(0.2),
+                "sparsity = 0.2",
+            ),
+            (McnParams::new().cells_per_column(0), "cells_per_column = 0"),
+            (
+                McnParams::new().connections_per_column(0),
+                "connections_per_column = 0",
+            ),
+            (
+                McnParams::new().connections_per_column(70000),
+                "connections_per_column = 70000",
+            ),
+            (
+                McnParams::new().min_column_activity(1.2),
+                "min_column_activity = 1.2",
+            ),
+            (
+                McnParams::new().prob_additional_connection(-0.1),
+                "prob_additional_connection = -0.1",
+            ),
+            (
+                McnParams::new().max_active_columns(0),
+                "max_active_columns = 0",
+            ),
+            (
+                McnParams::new().columns_per_pattern(0),
+                "columns_per_pattern = 0",
+            ),
+            (
+                McnParams::new().min_column_activity(f64::NAN),
+                "min_column_activity = NaN",
+            ),
+        ] {
+            let err = p.check().unwrap_err().to_string();
+            assert!(err.contains(needle), "{needle}: {err}");
+        }
+    }
+
+    #[test]
+    fn rejects_a_projection_of_the_wrong_width() {
+        let m = McnParams::new()
+            .check()
+            .unwrap()
+            .with_projection(Array2::ones((8, 3)))
+            .unwrap();
+        let x = Array2::<f32>::ones((4, 5));
+        let err = m
+            .match_traversals(x.view(), x.view())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("projection") && err.contains("[8, 3]"),
+            "{err}"
+        );
+    }
+}
