@@ -212,6 +212,17 @@ pub enum GpsAlignment {
         /// The frame number that row 0 belongs to (summer: 163).
         first_row_frame: u32,
     },
+    /// As `TimeOfDay`, but a frame that falls in a gap of the log (its
+    /// nearest row more than 1.5 s away) takes the position interpolated
+    /// linearly in time between the rows either side of it, i.e. along the
+    /// track at the train's mean speed over the gap, instead of the nearest
+    /// row's. Frames with a row within 1.5 s are as `TimeOfDay` (so seqNet's
+    /// positions are still reproduced); how many were interpolated is
+    /// recorded.
+    TimeOfDayInterpolated {
+        /// The frame number that row 0 belongs to (summer: 163).
+        first_row_frame: u32,
+    },
 }
 
 fn parse_gps_row(line: &str) -> std::result::Result<GpsRow, String> {
@@ -317,6 +328,17 @@ impl GpsLog {
         frames: usize,
         alignment: GpsAlignment,
     ) -> Result<(Positions, Vec<Repair>)> {
+        self.aligned(frames, alignment).map(|(p, r, _)| (p, r))
+    }
+
+    /// [`Self::positions_1fps`], and for each frame whether it fell in a gap
+    /// of the log (a time-of-day alignment's nearest row > 1.5 s away).
+    fn aligned(
+        &self,
+        frames: usize,
+        alignment: GpsAlignment,
+    ) -> Result<(Positions, Vec<Repair>, Vec<bool>)> {
+        let mut in_gap = vec![false; frames];
         let mut data = Array2::zeros((frames, 2));
         let mut repairs = Vec::new();
         let n_rows = self.rows.len();
@@ -351,7 +373,9 @@ impl GpsLog {
                     });
                 }
             }
-            GpsAlignment::TimeOfDay { first_row_frame } => {
+            GpsAlignment::TimeOfDay { first_row_frame }
+            | GpsAlignment::TimeOfDayInterpolated { first_row_frame } => {
+                let interpolate = matches!(alignment, GpsAlignment::TimeOfDayInterpolated { .. });
                 let mut times: Vec<f64> = self.rows.iter().map(GpsRow::time_of_day_s).collect();
                 // A clock that steps back (summer line 20521, by 1 s) is held
                 // at the previous time so the search stays well defined.
@@ -372,7 +396,7 @@ impl GpsLog {
                 }
                 let t0 = times[0];
                 let (mut before, mut after, mut max_dt) = (0usize, 0usize, 0f64);
-                let mut far = 0usize;
+                let (mut far, mut interpolated) = (0usize, 0usize);
                 for k in 0..frames {
                     let n = k as f64 + 1.0;
                     let t = t0 + (n - first_row_frame as f64);
@@ -395,6 +419,16 @@ impl GpsLog {
                         max_dt = max_dt.max(dt);
                         if dt > 1.5 {
                             far += 1;
+                            in_gap[k] = true;
+                            // Inside the log, so rows i − 1 and i bracket t.
+                            if interpolate && i > 0 && i < n_rows && times[i] > times[i - 1] {
+                                let (a, b) = (&self.rows[i - 1], &self.rows[i]);
+                                let f = (t - times[i - 1]) / (times[i] - times[i - 1]);
+                                data[[k, 0]] = a.lat() + f * (b.lat() - a.lat());
+                                data[[k, 1]] = a.lon() + f * (b.lon() - a.lon());
+                                interpolated += 1;
+                                continue;
+                            }
                         }
                     }
                     data[[k, 0]] = self.rows[j].lat();
@@ -405,7 +439,12 @@ impl GpsLog {
                     file: self.path.clone(),
                     line: None,
                     message: format!(
-                        "time-of-day alignment (row 0 = frame {first_row_frame}): for frames inside the log the nearest row is at most {max_dt:.2} s away; {far} frames fall in gaps of the log (nearest row > 1.5 s away)"
+                        "time-of-day alignment (row 0 = frame {first_row_frame}): for frames inside the log the nearest row is at most {max_dt:.2} s away; {far} of the {frames} 1-fps frames fall in gaps of the log (nearest row > 1.5 s away){}",
+                        if interpolate {
+                            format!(", {interpolated} of them interpolated linearly in time between the rows either side")
+                        } else {
+                            String::new()
+                        }
                     ),
                 });
                 if before > 0 {
@@ -431,7 +470,11 @@ impl GpsLog {
                 }
             }
         }
-        Ok((Positions::new(data, PositionUnit::Degrees)?, repairs))
+        Ok((
+            Positions::new(data, PositionUnit::Degrees)?,
+            repairs,
+            in_gap,
+        ))
     }
 }
 
@@ -517,6 +560,12 @@ pub struct NordlandOptions {
     pub frame_set: FrameSet,
     /// How GPS rows become frame positions.
     pub alignment: GpsAlignment,
+    /// Read the positions from this season's log instead of the traversal's
+    /// own. The frames are synchronised across seasons (the same frame
+    /// number is the same place), so one season's time-aligned positions are
+    /// every season's: the paper's protocol, as on Gardens Point, and
+    /// seqNet's (summer's log for every season). `None`: the own log.
+    pub gps_season: Option<String>,
     /// Replace degrees by DeepSeqSLAM's standardised values, fitted on
     /// summer's positions over the same frame set and alignment.
     pub standardise: bool,
@@ -571,8 +620,10 @@ pub fn season_positions(
     opts: &NordlandOptions,
 ) -> Result<(Positions, Vec<Repair>)> {
     check_season(season, &SEASONS)?;
-    let log = read_gps(&gps_root.join(format!("{season}.csv")))?;
-    let (p1, extra) = log.positions_1fps(FRAMES_1FPS, opts.alignment)?;
+    let source = opts.gps_season.as_deref().unwrap_or(season);
+    check_season(source, &SEASONS)?;
+    let log = read_gps(&gps_root.join(format!("{source}.csv")))?;
+    let (p1, extra, in_gap) = log.aligned(FRAMES_1FPS, opts.alignment)?;
     let rows: Vec<usize> = opts
         .frame_set
         .frame_numbers()
@@ -582,8 +633,35 @@ pub fn season_positions(
     let mut p = p1.select(&rows);
     let mut repairs = log.repairs.clone();
     repairs.extend(extra);
+    let gaps = rows.iter().filter(|&&k| in_gap[k]).count();
+    if gaps > 0 {
+        repairs.push(Repair {
+            kind: RepairKind::Notice,
+            file: log.path.clone(),
+            line: None,
+            message: format!(
+                "{gaps} of these {} frames fall in gaps of the log{}",
+                rows.len(),
+                if matches!(opts.alignment, GpsAlignment::TimeOfDayInterpolated { .. }) {
+                    ": positions interpolated linearly in time between the rows either side"
+                } else {
+                    ": each takes the nearest row's position"
+                }
+            ),
+        });
+    }
+    if source != season {
+        repairs.push(Repair {
+            kind: RepairKind::Notice,
+            file: log.path.clone(),
+            line: None,
+            message: format!(
+                "{season}'s positions are {source}'s GPS log at the same frames (the seasons' frames are synchronised; {season}'s own log is not used)"
+            ),
+        });
+    }
     if opts.standardise {
-        let summer = if season == "summer" {
+        let summer = if source == "summer" {
             p.clone()
         } else {
             let slog = read_gps(&gps_root.join("summer.csv"))?;
@@ -872,6 +950,103 @@ mod tests {
         assert_eq!(lat[4], 1.00003);
         assert_eq!(lat[5], 1.00003);
         assert!(rep.iter().any(|r| r.message.contains("frames 1…1 precede")));
+    }
+
+    #[test]
+    fn interpolated_time_of_day_fills_gaps_along_the_track() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.csv");
+        // 05:38:00, :01, then a 4 s gap to :05.
+        std::fs::write(
+            &p,
+            gps_text(
+                &[
+                    "5380000,100000,200000,0,0,0",
+                    "5380100,100001,200010,0,0,0",
+                    "5380500,100005,200050,0,0,0",
+                ],
+                "\n",
+            ),
+        )
+        .unwrap();
+        let log = read_gps(&p).unwrap();
+        let aligned = |a| {
+            let (pos, rep) = log.positions_1fps(7, a).unwrap();
+            (
+                pos.data.column(0).to_vec(),
+                pos.data.column(1).to_vec(),
+                rep,
+            )
+        };
+        let (lat, _, _) = aligned(GpsAlignment::TimeOfDay { first_row_frame: 1 });
+        // Frames 1, 2 = rows 0, 1; frame 3 (:02) nearest row 1, frame 4 (:03)
+        // 2 s from either (the earlier wins), frame 5 (:04) row 2.
+        assert_eq!(
+            &lat[..6],
+            &[1.0, 1.00001, 1.00001, 1.00001, 1.00005, 1.00005]
+        );
+        let (lat, lon, rep) = aligned(GpsAlignment::TimeOfDayInterpolated { first_row_frame: 1 });
+        // Frame 4 (:03) is 2 s from both rows: halfway along the gap. Frames
+        // 3 and 5 are 1 s from a row: as before. Frame 7 is past the log.
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(
+            close(lat[3], 1.00003) && close(lon[3], 2.0003),
+            "{lat:?} {lon:?}"
+        );
+        assert_eq!(lat[2], 1.00001);
+        assert_eq!(lat[4], 1.00005);
+        assert_eq!(lat[6], 1.00005);
+        assert!(
+            rep.iter().any(
+                |r| r.message.contains("1 of the 7 1-fps frames fall in gaps")
+                    && r.message.contains("1 of them interpolated")
+            ),
+            "{rep:?}"
+        );
+    }
+
+    #[test]
+    fn positions_from_another_seasons_log_are_said() {
+        let dir = tempfile::tempdir().unwrap();
+        for (season, lat) in [("summer", "100000"), ("winter", "200000")] {
+            let rows: Vec<String> = (0..5).map(|k| format!("53800{k}0,{lat},0,0,0,0")).collect();
+            let rows: Vec<&str> = rows.iter().map(String::as_str).collect();
+            std::fs::write(
+                dir.path().join(format!("{season}.csv")),
+                gps_text(&rows, "\n"),
+            )
+            .unwrap();
+        }
+        let opts = NordlandOptions {
+            frame_set: FrameSet::Fps1,
+            alignment: GpsAlignment::Row,
+            gps_season: Some("summer".into()),
+            standardise: false,
+        };
+        let (p, rep) = season_positions(dir.path(), "winter", &opts).unwrap();
+        assert_eq!(p.data[[0, 0]], 1.0);
+        assert!(
+            rep.iter().any(|r| r
+                .message
+                .contains("winter's positions are summer's GPS log")),
+            "{rep:?}"
+        );
+        let own = NordlandOptions {
+            gps_season: None,
+            ..opts.clone()
+        };
+        assert_eq!(
+            season_positions(dir.path(), "winter", &own).unwrap().0.data[[0, 0]],
+            2.0
+        );
+        let bad = NordlandOptions {
+            gps_season: Some("monsoon".into()),
+            ..opts
+        };
+        assert!(season_positions(dir.path(), "winter", &bad)
+            .unwrap_err()
+            .to_string()
+            .contains("monsoon"));
     }
 
     #[test]

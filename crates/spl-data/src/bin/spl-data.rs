@@ -43,6 +43,8 @@ enum AlignArg {
     Row,
     /// Nearest `tid` to the frame's time of day (row 0 = --first-row-frame).
     TimeOfDay,
+    /// As time-of-day, frames in gaps of the log interpolated between the rows either side.
+    TimeOfDayInterpolated,
 }
 
 #[derive(Subcommand)]
@@ -61,7 +63,11 @@ enum Cmd {
         /// Nordland GPS alignment.
         #[arg(long, value_enum, default_value = "row")]
         align: AlignArg,
-        /// With --align time-of-day: the frame number of GPS row 0.
+        /// Nordland: read every season's positions from this season's log (the frames are
+        /// synchronised across seasons), e.g. `summer` with `--align time-of-day-interpolated`.
+        #[arg(long)]
+        gps_season: Option<String>,
+        /// With --align time-of-day(-interpolated): the frame number of GPS row 0.
         #[arg(long, default_value_t = spl_data::nordland::SUMMER_FIRST_ROW_FRAME)]
         first_row_frame: u32,
         /// Nordland: DeepSeqSLAM's standardised positions instead of degrees.
@@ -154,6 +160,7 @@ fn run(cli: Cli) -> Result<()> {
             traversals,
             frame_set,
             align,
+            gps_season,
             first_row_frame,
             standardise,
             headers,
@@ -169,7 +176,11 @@ fn run(cli: Cli) -> Result<()> {
             opts.nordland.alignment = match align {
                 AlignArg::Row => GpsAlignment::Row,
                 AlignArg::TimeOfDay => GpsAlignment::TimeOfDay { first_row_frame },
+                AlignArg::TimeOfDayInterpolated => {
+                    GpsAlignment::TimeOfDayInterpolated { first_row_frame }
+                }
             };
+            opts.nordland.gps_season = gps_season;
             opts.nordland.standardise = standardise;
             if ds == Dataset::NordlandGps {
                 return check_gps(&traversals);
