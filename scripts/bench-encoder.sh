@@ -11,7 +11,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd); cd "$root"
 export LIBTORCH=${LIBTORCH:-$root/.libtorch/torch}
 py=${SPL_PYTHON:-$root/.venv/bin/python}
-weights=${SPL_WEIGHTS:-$root/models/built/offline-hed-vgg16-netvlad8-gp-dayright.json}
+weights=${SPL_WEIGHTS:-$root/models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json}
 images=${SPL_BENCH_IMAGES:-$root/data/cache/gardens_point/day_left}
 repeats=${REPEATS:-3}
 batches=${BATCHES:-1,8,16}

@@ -672,9 +672,9 @@ fn check_reproduction(
                 assert!(d.iter().all(|v| v.is_finite()), "{stage}/{f}: not finite");
             }
         }
-        if stage.ends_with("-opr") {
-            // OPR reports its best path through the graph, not each
-            // column's best node: only the structure is checked.
+        if stage.ends_with("-opr") || stage.ends_with("-ism") {
+            // OPR and ISM report their best path through the graph, not
+            // each column's best node: only the structure is checked.
             let (scores, rows) = (
                 npy(&dir.join("scores.npy")),
                 matches_csv(&dir.join("matches.csv")),
@@ -906,7 +906,9 @@ fn spl_run_on_two_image_folders_writes_its_report() {
             "DD",
             "HMM",
             "ABLE",
-            "OPR"
+            "OPR",
+            "ISM",
+            "MCN"
         ]
     );
     // The table is what spl-eval measured, one decimal in percent.
@@ -1034,7 +1036,7 @@ fn spl_run_on_two_image_folders_writes_its_report() {
     eprintln!("second spl run: {:.1} s", t1.elapsed().as_secs_f64());
     let second = std::fs::read_to_string(out.join("second/REPORT.md")).unwrap();
     let statuses = stage_statuses(&second);
-    assert_eq!(statuses.len(), 12, "{statuses:?}");
+    assert_eq!(statuses.len(), 14, "{statuses:?}");
     assert!(statuses.values().all(|s| s == "cached"), "{statuses:?}");
     assert_eq!(table(&second, "## Results"), Some(rows));
 }

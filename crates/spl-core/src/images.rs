@@ -198,6 +198,35 @@ pub fn from_path(path: &Path) -> Result<Vec<PathBuf>> {
     }
 }
 
+/// One digest of a traversal's images, by name and content in frame order:
+/// the SHA-256 of the lines `name:sha256(content)\n`, one per image. Two
+/// listings have the same digest exactly when they hold the same files under
+/// the same names in the same order, wherever they lie. `file_sha` gives each
+/// file's hex SHA-256 ([`crate::sha256_file`], or a caller's cache of it).
+///
+/// `spl-weights fit` records it for the images it fitted on, and `spl
+/// reproduce` / `spl run` compare it with every query traversal's (fitting
+/// on a query's own images would make its numbers optimistic).
+///
+/// # Errors
+///
+/// Whatever `file_sha` returns for a file it cannot read.
+pub fn digest<E>(
+    paths: &[PathBuf],
+    mut file_sha: impl FnMut(&Path) -> std::result::Result<String, E>,
+) -> std::result::Result<String, E> {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    for p in paths {
+        let name = p
+            .file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default();
+        h.update(format!("{name}:{}\n", file_sha(p)?).as_bytes());
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,5 +412,35 @@ mod tests {
             names(&from_path(d.path()).unwrap()),
             vec!["b2.jpg", "b10.jpg"]
         );
+    }
+
+    #[test]
+    fn digest_follows_names_contents_and_order_not_folders() {
+        let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        for d in [a.path(), b.path()] {
+            std::fs::write(d.join("1.png"), b"one").unwrap();
+            std::fs::write(d.join("2.png"), b"two").unwrap();
+        }
+        let sha = |p: &Path| crate::sha256_file(p);
+        let da = digest(&list_images(a.path()).unwrap(), sha).unwrap();
+        assert_eq!(da.len(), 64);
+        // The same files elsewhere: the same digest.
+        assert_eq!(digest(&list_images(b.path()).unwrap(), sha).unwrap(), da);
+        // Another order, another content, another name: each another digest.
+        let mut rev = list_images(a.path()).unwrap();
+        rev.reverse();
+        assert_ne!(digest(&rev, sha).unwrap(), da);
+        std::fs::write(b.path().join("2.png"), b"TWO").unwrap();
+        let changed = digest(&list_images(b.path()).unwrap(), sha).unwrap();
+        assert_ne!(changed, da);
+        std::fs::rename(b.path().join("2.png"), b.path().join("3.png")).unwrap();
+        std::fs::write(b.path().join("3.png"), b"two").unwrap();
+        assert_ne!(digest(&list_images(b.path()).unwrap(), sha).unwrap(), da);
+        // An unreadable file is the caller's error.
+        let gone = vec![a.path().join("missing.png")];
+        assert!(digest(&gone, sha)
+            .unwrap_err()
+            .to_string()
+            .contains("missing.png"));
     }
 }

@@ -204,3 +204,27 @@ fn patch_netvlad_full_key_layout_matches() {
     }
     assert_eq!(layout["WPCA.0.weight"]["dtype"], "float64");
 }
+
+/// The offline default trunk's converter (`scripts/convert_onnx_vgg16.py`)
+/// refuses what is not the measured file: its self-test builds small
+/// synthetic ONNX graphs and wheels (no download) and checks that a folded
+/// and an unfolded export convert exactly, and that 12 convolutions, a
+/// stride of 2, random (non-ImageNet) kernels and wrong sha256s are refused.
+#[test]
+fn onnx_trunk_converter_self_test_passes() {
+    let py = python();
+    assert!(
+        py.exists(),
+        "{} not found: run `make venv` (or set SPL_PYTHON to a Python with numpy, onnx and safetensors)",
+        py.display()
+    );
+    let o = Command::new(&py)
+        .arg(repo_root().join("scripts/convert_onnx_vgg16.py"))
+        .arg("--self-test")
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "self-test failed:\n{text}");
+    assert!(text.contains("self-test passed"), "{text}");
+}

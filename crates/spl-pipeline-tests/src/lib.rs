@@ -24,7 +24,7 @@ pub const TOOLS: [&str; 7] = [
 ];
 
 /// The offline default encoder weights that `make weights` builds.
-pub const DEFAULT_WEIGHTS: &str = "models/built/offline-hed-vgg16-netvlad8-gp-dayright.json";
+pub const DEFAULT_WEIGHTS: &str = "models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json";
 
 /// The repository root (two levels above this crate).
 pub fn repo_root() -> PathBuf {

@@ -144,7 +144,7 @@ fn run() -> Result<()> {
     let Some(weights_path) = &args.weights else {
         bail!(
             "no encoder weights: pass --weights NAME.json or set SPL_WEIGHTS. `make weights` \
-             builds the offline default, models/built/offline-hed-vgg16-netvlad8-gp-dayright.json \
+             builds the offline default, models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json \
              (not the paper's weights; models/README.md lists the others)"
         );
     };

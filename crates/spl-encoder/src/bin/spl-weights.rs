@@ -227,6 +227,7 @@ fn run() -> Result<()> {
                         "images": names.len(),
                         "first": names.first(),
                         "last": names.last(),
+                        "images_sha256": spl_core::images::digest(&files, spl_core::sha256_file)?,
                     },
                     "params": params,
                     "report": report,

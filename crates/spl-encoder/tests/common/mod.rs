@@ -14,7 +14,7 @@ pub fn default_weights() -> PathBuf {
     let p = std::env::var_os("SPL_WEIGHTS")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
-            repo_root().join("models/built/offline-hed-vgg16-netvlad8-gp-dayright.json")
+            repo_root().join("models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json")
         });
     assert!(
         p.is_file(),

@@ -38,7 +38,7 @@ enum Cmd {
     ///
     /// Example: spl-eval evaluate --method SPL=runs/spl --method SeqSLAM=runs/seqslam
     ///   --tolerance 10 --dataset gardens_point --reference day_left --query night_right
-    ///   --tw 10 --weights hed-bsds500 --out results/gp-dl-nr
+    ///   --tw 10 --weights offline-imagenet-vgg16 --out results/gp-dl-nr
     Evaluate(Box<EvaluateArgs>),
     /// Combine several metrics.json into tables shaped as the paper's Tables III–V,
     /// the paper's numbers beside ours.
