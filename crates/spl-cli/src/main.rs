@@ -64,7 +64,7 @@ struct Common {
     #[arg(
         long,
         env = "SPL_WEIGHTS",
-        default_value = "models/built/offline-hed-vgg16-netvlad8-gp-dayright.json"
+        default_value = "models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json"
     )]
     weights: PathBuf,
     /// Folder holding spl-extract, spl-train, spl-localize, spl-match, spl-eval (default: next to `spl`).
@@ -397,6 +397,9 @@ fn execute(
         for k in &plan.skipped {
             writeln!(o, "  skipped: {} — {}", k.what, k.why)?;
         }
+        if let Some(w) = plan.weights.not_held_out() {
+            writeln!(o, "  warning: {w}")?;
+        }
         // A reader that stops early (`| head`) is not an error.
         use std::io::Write as _;
         return match std::io::stdout().lock().write_all(o.as_bytes()) {
@@ -412,6 +415,9 @@ fn execute(
         s.jobs,
         s.threads_per_job
     ));
+    if let Some(w) = plan.weights.not_held_out() {
+        eprintln!("spl: warning: {w}");
+    }
     let result = spl_cli::run::run_plan(cache, s, plan);
     let run_dir = c.out.join(&run);
     std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;

@@ -151,6 +151,23 @@ pub struct WeightsInfo {
     pub description: String,
     /// Whether the manifest says these are the paper's weights.
     pub paper: bool,
+    /// What NetVLAD (and any whitening) was fitted on, when the manifest
+    /// says (`spl-weights fit` writes it; converted checkpoints have none).
+    pub fitted_on: Option<FittedOn>,
+    /// The query traversals of this run whose images are the fitting images
+    /// (by [`spl_core::images::digest`]): their numbers are not held out.
+    pub fitted_on_queries: Vec<String>,
+}
+
+/// The images the weights' NetVLAD layer was fitted on.
+#[derive(Clone, Debug)]
+pub struct FittedOn {
+    /// The folder, as the manifest records it.
+    pub folder: String,
+    /// How many images.
+    pub images: u64,
+    /// Their digest; absent in manifests made before it was recorded.
+    pub digest: Option<String>,
 }
 
 impl WeightsInfo {
@@ -166,6 +183,22 @@ impl WeightsInfo {
                 ", NOT the paper's weights"
             }
         )
+    }
+}
+
+impl WeightsInfo {
+    /// When the weights were fitted on a query traversal of this run: one
+    /// sentence saying which, for the terminal and the report.
+    pub fn not_held_out(&self) -> Option<String> {
+        let q = &self.fitted_on_queries;
+        (!q.is_empty()).then(|| {
+            format!(
+                "the weights' NetVLAD layer was fitted on the images of the query traversal{} {}, so {} numbers are optimistic (not held out)",
+                if q.len() > 1 { "s" } else { "" },
+                q.join(", "),
+                if q.len() > 1 { "their" } else { "its" }
+            )
+        })
     }
 }
 
@@ -193,5 +226,15 @@ pub fn read_weights(cache: &StageCache, manifest: &Path) -> Result<WeightsInfo> 
         sha256: sha,
         description: v["description"].as_str().unwrap_or("").to_string(),
         paper: v["paper_weights"].as_bool().unwrap_or(false),
+        fitted_on: v["provenance"]["fitted_on"]["folder"]
+            .as_str()
+            .map(|folder| FittedOn {
+                folder: folder.to_string(),
+                images: v["provenance"]["fitted_on"]["images"].as_u64().unwrap_or(0),
+                digest: v["provenance"]["fitted_on"]["images_sha256"]
+                    .as_str()
+                    .map(str::to_string),
+            }),
+        fitted_on_queries: Vec::new(),
     })
 }

@@ -39,6 +39,17 @@ impl Planner<'_> {
         Ok(self.plan.weights.clone())
     }
 
+    /// Notes `query` (a query traversal on the CNN front-end, its images'
+    /// digest `images_sha`) when the weights were fitted on those very
+    /// images: the report then says its numbers are not held out.
+    pub fn note_fitting_on_query(&mut self, images_sha: &str, query: &str) {
+        let w = &mut self.plan.weights;
+        let fitted = w.fitted_on.as_ref().and_then(|f| f.digest.as_deref());
+        if fitted == Some(images_sha) && !w.fitted_on_queries.iter().any(|q| q == query) {
+            w.fitted_on_queries.push(query.to_string());
+        }
+    }
+
     /// An `spl-train` stage on `descriptors` and the positions of `inp`.
     pub fn train(
         &mut self,

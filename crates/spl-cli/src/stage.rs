@@ -151,17 +151,10 @@ impl StageCache {
         Ok(h)
     }
 
-    /// One hash over many files' contents (in order) and their names.
+    /// One hash over many files' contents (in order) and their names
+    /// ([`spl_core::images::digest`]).
     pub fn files_sha(&self, paths: &[PathBuf]) -> Result<String> {
-        let mut all = String::new();
-        for p in paths {
-            let name = p
-                .file_name()
-                .map(|n| n.to_string_lossy())
-                .unwrap_or_default();
-            all.push_str(&format!("{name}:{}\n", self.file_sha(p)?));
-        }
-        Ok(sha256_hex(all.as_bytes()))
+        spl_core::images::digest(paths, |p| self.file_sha(p))
     }
 
     /// The stage named `name` whose outputs depend on `fingerprint`.

@@ -180,6 +180,10 @@ pub enum MatchArgs {
     Able { length: usize },
     /// OPR lazy graph search, its defaults.
     Opr,
+    /// ISM shortest path through the data-association graph, its defaults.
+    Ism,
+    /// MCN (sLSBH codes into a minicolumn network), its defaults.
+    Mcn,
 }
 
 impl MatchArgs {
@@ -192,6 +196,8 @@ impl MatchArgs {
             MatchArgs::Hmm { .. } => "hmm",
             MatchArgs::Able { .. } => "able",
             MatchArgs::Opr => "opr",
+            MatchArgs::Ism => "ism",
+            MatchArgs::Mcn => "mcn",
         }
     }
 
@@ -227,7 +233,7 @@ impl MatchArgs {
                 a
             }
             MatchArgs::Able { length } => opt("--length", length.to_string()),
-            MatchArgs::Opr => Vec::new(),
+            MatchArgs::Opr | MatchArgs::Ism | MatchArgs::Mcn => Vec::new(),
         }
     }
 }
@@ -489,6 +495,10 @@ mod tests {
             strings(&["--difference", "cosine", "--length", "5"])
         );
         assert!(MatchArgs::Opr.to_args().is_empty());
+        assert!(MatchArgs::Ism.to_args().is_empty());
+        assert_eq!(MatchArgs::Ism.method(), "ism");
+        assert!(MatchArgs::Mcn.to_args().is_empty());
+        assert_eq!(MatchArgs::Mcn.method(), "mcn");
     }
 
     #[test]

@@ -150,10 +150,18 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         "match-nordland-summer-winter-seqslam-sad-pixels",
         "eval-nordland-summer-winter",
         "timing-nordland-3576",
-        // Query-perturbation sweeps on the real GPS (issue 7).
-        "perturb-nordland-summer-winter-noise-200 ",
+        "train-nordland-summer-spl-descriptors-only ",
+        // The variant whose query gets winter's own GPS log (issue 15):
+        // the models that read positions, sharing the trained models.
+        "localize-nordland-summer-winter-own-gps-spl ",
+        "localize-nordland-summer-winter-own-gps-spl-positions-only ",
+        "eval-nordland-summer-winter-own-gps ",
+        // Query-perturbation sweeps in metres around the synchronised
+        // positions (issues 7, 15).
+        "perturb-nordland-summer-winter-noise-5 ",
         "localize-nordland-summer-winter-drift-0.5-spl-positions-only",
-        "perturb-nordland-summer-winter-noise-1000 ",
+        "localize-nordland-summer-winter-noise-20-spl-descriptors-only",
+        "perturb-nordland-summer-winter-noise-500 ",
         "match-nordland-summer-winter-speed-2-dd",
         "eval-nordland-summer-winter-speed-0.5 ",
     ] {
@@ -164,6 +172,15 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         !out.contains("match-nordland-summer-winter-noise-"),
         "{out}"
     );
+    // The variant differs in the query's positions only: no classical
+    // method, no descriptors-only model and no training of its own.
+    for absent in [
+        "match-nordland-summer-winter-own-gps-",
+        "localize-nordland-summer-winter-own-gps-spl-descriptors-only",
+        "train-nordland-winter",
+    ] {
+        assert!(!out.contains(absent), "{absent} in\n{out}");
+    }
     assert!(out.contains("skipped: Table III Oxford RobotCar"), "{out}");
     assert!(
         out.contains("skipped: Table VI on a 35,768-frame route"),
@@ -314,12 +331,12 @@ fn dry_run_plans_the_datasets_beyond_the_mirror_when_present() {
         assert!(stdout.contains(stage), "no {stage} in\n{stdout}");
     }
     for line in [
-        "experiment gp-dl-nr: Gardens Point D-L→N-R — 11 methods, ground truth ±3 frames",
-        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 11 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 11 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 11 methods, ground truth ±3 frames",
-        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 11 methods, ground truth within 20 m (positions)",
-        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 11 methods, ground truth within 20 m (positions)",
+        "experiment gp-dl-nr: Gardens Point D-L→N-R — 13 methods, ground truth ±3 frames",
+        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 13 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 13 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 13 methods, ground truth ±3 frames",
+        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 13 methods, ground truth within 20 m (positions)",
+        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 13 methods, ground truth within 20 m (positions)",
     ] {
         assert!(stdout.contains(line), "no `{line}` in\n{stdout}");
     }
@@ -577,7 +594,7 @@ fn spl_run_plans_what_the_inputs_allow() {
     }
     assert!(!out.contains("train-route-reference-spl "), "{out}");
     assert!(
-        out.contains("experiment route: ref → qry — 8 methods, ground truth ±2 frames"),
+        out.contains("experiment route: ref → qry — 10 methods, ground truth ±2 frames"),
         "{out}"
     );
     assert!(
@@ -609,7 +626,7 @@ fn spl_run_plans_what_the_inputs_allow() {
         );
     }
     assert!(
-        out.contains("11 methods, ground truth within 5 m (positions)"),
+        out.contains("13 methods, ground truth within 5 m (positions)"),
         "{out}"
     );
 
@@ -671,4 +688,53 @@ fn spl_run_refuses_bad_inputs_naming_them() {
         !o.status.success() && err.contains("--reference empty: empty: no image files"),
         "{err}"
     );
+}
+
+/// Issue 14: weights whose NetVLAD was fitted on a query traversal's own
+/// images (same names and contents, wherever they lie) are named in the
+/// plan as not held out; fitted on other images, nothing is said.
+#[test]
+fn weights_fitted_on_a_query_are_flagged_not_held_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    route_fixture(tmp.path(), 6);
+    // The query's images under another folder, and other images.
+    let copy = tmp.path().join("copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    for e in std::fs::read_dir(tmp.path().join("qry")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), copy.join(e.file_name())).unwrap();
+    }
+    let other = tmp.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("a.png"), spl_data::fixtures::png_bytes(8, 8)).unwrap();
+    let plan_with = |fitted: &std::path::Path| {
+        let listed = spl_core::images::list_images(fitted).unwrap();
+        let digest = spl_core::images::digest(&listed, spl_core::sha256_file).unwrap();
+        let w = tmp.path().join("fitted.json");
+        let manifest = serde_json::json!({
+            "id": "fitted-weights", "description": "test stand-in", "paper_weights": false,
+            "provenance": {"fitted_on": {"folder": fitted.display().to_string(),
+                                         "images": listed.len(), "images_sha256": digest}}
+        });
+        std::fs::write(&w, manifest.to_string()).unwrap();
+        std::fs::write(tmp.path().join("fitted.safetensors"), b"not real weights").unwrap();
+        let o = spl()
+            .args(["run", "--dry-run", "--reference", "ref", "--query", "qry"])
+            .arg("--weights")
+            .arg(&w)
+            .current_dir(tmp.path())
+            .output()
+            .unwrap();
+        outcome(&o)
+    };
+    let (ok, out, err) = plan_with(&copy);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("warning: the weights' NetVLAD layer was fitted on the images of the query traversal your route query")
+            && out.contains("not held out"),
+        "{out}"
+    );
+    let (ok, out, err) = plan_with(&other);
+    assert!(ok, "{err}");
+    assert!(!out.contains("not held out"), "{out}");
 }

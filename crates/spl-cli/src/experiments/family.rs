@@ -111,6 +111,8 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
         c("HMM", MatchArgs::Hmm { difference: Some(Distance::Cosine), length: tw }, Descriptors, format!("HMM/Viterbi on cosine distances, length {tw}"), false),
         c("ABLE", MatchArgs::Able { length: tw }, Descriptors, format!("ABLE, Hamming of mean-binarised concatenations, length {tw}"), true),
         c("OPR", MatchArgs::Opr, Descriptors, "OPR lazy graph search, defaults".into(), false),
+        c("ISM", MatchArgs::Ism, Descriptors, "ISM shortest path through the data-association graph, cost 1/cosine, fan-out 5, non-matching cost 6 (its authors' demo)".into(), false),
+        c("MCN", MatchArgs::Mcn, Descriptors, "MCN: sLSBH codes (4,096 projections, s 0.25) into a minicolumn network learnt on the reference, Jaccard of winner cells; defaults of the RA-L model's port".into(), false),
     ]
 }
 
@@ -202,6 +204,10 @@ pub(crate) struct PairSpec {
     /// The paper's tables it has a column in.
     pub tables: Vec<PaperTable>,
     pub hook: Option<PairHook>,
+    /// A variant of another pair that differs from it only in the query's
+    /// positions: only the learned models that read positions are localised
+    /// (each trained model is shared), no classical method runs.
+    pub positions_variant: bool,
 }
 
 /// The experiments of one dataset.
@@ -371,9 +377,20 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
         let id = pair.id.as_str();
         let (rd, rin) = traversal(&pair.reference)?;
         let (qd, qin) = traversal(&pair.query)?;
+        if front.cnn {
+            p.note_fitting_on_query(
+                &qin.images_sha,
+                &format!("{} {}", f.dataset.name(), pair.query),
+            );
+        }
         let scale = f.costs.scale(qin);
         let mut methods = Vec::new();
-        for m in &f.models {
+        let reads_positions = |m: &&Model| m.inputs != LearnedInputs::Descriptors;
+        for m in f
+            .models
+            .iter()
+            .filter(|m| !pair.positions_variant || reads_positions(m))
+        {
             let model = &models[&(pair.reference.clone(), m.label.to_string())];
             let name = format!("localize-{id}-{}", m.label.to_lowercase());
             let st = p.localize(&name, model, qd, qin, f.costs.localize * scale);
@@ -384,7 +401,7 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
                 kind: m.kind(),
             });
         }
-        for c in &f.classical {
+        for c in f.classical.iter().filter(|_| !pair.positions_variant) {
             let (upstream, inputs) = match c.on {
                 MatchOn::Images => (
                     json!([rin.images_sha, qin.images_sha]),

@@ -85,6 +85,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         title: title.into(),
         tables,
         hook,
+        positions_variant: false,
     };
     let f = Family {
         extra,

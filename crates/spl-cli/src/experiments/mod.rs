@@ -198,8 +198,8 @@ fn skipped(plan: &mut Plan, s: &Settings) {
         });
     }
     plan.skipped.push(Skipped {
-        what: "Table IV methods ISM, VPR (hashing relocalisation) and MCN".into(),
-        why: "not implemented in spl-baselines (its other Table IV methods — pairwise, ABLE, OPR, HMM, SeqSLAM, DD — are run)".into(),
+        what: "Table IV method VPR (hashing relocalisation)".into(),
+        why: "not implemented in spl-baselines yet (its other Table IV methods — pairwise, ABLE, ISM, OPR, HMM, SeqSLAM, MCN, DD — are run)".into(),
     });
     if s.tw_sweep.is_empty() {
         plan.skipped.push(Skipped {

@@ -1,11 +1,13 @@
 //! Nordland 64×32 summer→winter (offline mirror): pixel descriptors (the
-//! frames are too small for the CNN), SPL, BL and the positions-only
-//! ablation on summer, the classical methods on pixels, the query-perturbation
-//! sweeps on the real GPS, and the Table VI timing.
+//! frames are too small for the CNN), SPL, BL and both ablations trained on
+//! summer, the classical methods on pixels, both seasons at summer's
+//! time-aligned GPS positions (the paper's protocol) and a variant whose
+//! query gets winter's own log, the query-perturbation sweeps in metres
+//! around those positions, and the Table VI timing.
 
 use super::dataset::DatasetPlan;
 use super::family::{self, Classical, Costs, Family, MatchOn, Model, PairSpec, Pairing, Source};
-use super::nordland_gps::gps_disagreement;
+use super::nordland_gps::{gps_disagreement, synchronised, synchronised_line};
 use crate::graph::{Action, MethodKind, Phase, TimingInputs};
 use crate::inputs::{load, prepare};
 use crate::plan::{PaperDataset, PaperTable, Skipped, TimingRun};
@@ -47,10 +49,14 @@ fn thousands(n: usize) -> String {
 
 fn describe(s: &Settings, pair: &PairSpec, m: &Model) -> String {
     format!(
-        "trained on {} pixel descriptors ({}), {} GPS as query positions, TW {}",
+        "trained on {} pixel descriptors ({}), {}, TW {}",
         pair.reference,
         m.inputs.as_arg(),
-        pair.query,
+        if pair.positions_variant {
+            "winter's own GPS log (row-aligned) as query positions"
+        } else {
+            "summer's time-aligned GPS as both seasons' positions"
+        },
         s.tw
     )
 }
@@ -81,15 +87,23 @@ fn classical(tw: usize) -> Vec<Classical> {
     ]
 }
 
+/// The variant pair's id: the query gets winter's own GPS log.
+pub(crate) const OWN_GPS_PAIR: &str = "nordland-summer-winter-own-gps";
+
 fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
     let s = p.s;
     let nl = spl_data::nordland::NAME_64X32;
-    let opts = spl_data::LoadOptions::default();
-    // GPS in local metres (one transverse-Mercator projection for both
-    // seasons), so position noise and drift have units; spl-train
-    // standardises them per axis on summer (SPEC §2).
-    let (summer, winter) = (load(nl, "summer", &opts)?, load(nl, "winter", &opts)?);
-    let all: Vec<&spl_data::Positions> = [&summer, &winter]
+    // The paper's protocol (`synchronised`), and the variant: winter's own
+    // log, row-aligned (DeepSeqSLAM's code).
+    let synced = synchronised(spl_data::nordland::FrameSet::Fps01Mirror);
+    let own = spl_data::LoadOptions::default();
+    let (summer, winter) = (load(nl, "summer", &synced)?, load(nl, "winter", &synced)?);
+    let winter_own = load(nl, "winter", &own)?;
+    let positions_line = synchronised_line(&summer, "winter");
+    // GPS in local metres (one transverse-Mercator projection for every
+    // log), so position noise and drift have units; spl-train standardises
+    // them per axis on summer (SPEC §2).
+    let all: Vec<&spl_data::Positions> = [&summer, &winter, &winter_own]
         .iter()
         .filter_map(|t| t.positions.as_ref())
         .collect();
@@ -97,33 +111,58 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         spl_data::LocalProjection::fit(&all).context("Nordland positions are not GPS degrees")?;
     let su = prepare(p.cache, nl, "summer", summer, Some(&proj))?;
     let wi = prepare(p.cache, nl, "winter", winter, Some(&proj))?;
+    let wo = prepare(p.cache, nl, "winter-own-gps", winter_own, Some(&proj))?;
     let n = thousands(su.images.len());
     p.plan.data.push(format!(
-        "Nordland 64×32 summer/winter: {} ({n} frames each, every 10th frame of the 1-fps extraction; GPS from nordland_gps, row-aligned and tail-padded, projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on summer by spl-train)",
+        "Nordland 64×32 summer/winter: {} ({n} frames each, every 10th frame of the 1-fps extraction), projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on summer by spl-train",
         root.display(),
         proj.lat0,
         proj.lon0
     ));
+    p.plan.data.push(positions_line);
     p.plan
         .data
-        .push(gps_disagreement(&su.xy, &wi.xy, ("summer", "winter")));
+        .push(gps_disagreement(&su.xy, &wo.xy, ("summer", "winter")));
     let f = Family {
         tag: "nordland".into(),
         dataset: PaperDataset::Nordland,
-        traversals: vec![("summer".into(), su), ("winter".into(), wi)],
+        traversals: vec![
+            ("summer".into(), su),
+            ("winter".into(), wi),
+            ("winter-own-gps".into(), wo),
+        ],
         references: vec!["summer".into()],
-        pairs: vec![PairSpec {
-            id: "nordland-summer-winter".into(),
-            reference: "summer".into(),
-            query: "winter".into(),
-            title: format!("Nordland 0.1 fps summer→winter (64×32 mirror, {n} frames)"),
-            tables: vec![PaperTable::III],
-            hook: Some(extras),
-        }],
+        pairs: vec![
+            PairSpec {
+                id: "nordland-summer-winter".into(),
+                reference: "summer".into(),
+                query: "winter".into(),
+                title: format!("Nordland 0.1 fps summer→winter (64×32 mirror, {n} frames)"),
+                tables: vec![PaperTable::III],
+                hook: Some(extras),
+                positions_variant: false,
+            },
+            PairSpec {
+                id: OWN_GPS_PAIR.into(),
+                reference: "summer".into(),
+                query: "winter-own-gps".into(),
+                title: format!(
+                    "Nordland summer→winter, the query given winter's own GPS log (row-aligned; 64×32 mirror, {n} frames)"
+                ),
+                tables: Vec::new(),
+                hook: None,
+                positions_variant: true,
+            },
+        ],
         source: Source::Pixels {
             line: FRONT_END.into(),
         },
-        models: vec![family::SPL, family::BL, family::SPL_POSITIONS],
+        models: vec![
+            family::SPL,
+            family::BL,
+            family::SPL_DESCRIPTORS,
+            family::SPL_POSITIONS,
+        ],
         describe,
         classical: classical(s.tw),
         extra: Vec::new(),
@@ -179,11 +218,13 @@ fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
             _ => None,
         })
         .collect();
-    // Fewer levels and models than on Gardens Point: each Nordland
-    // localisation scores 3,576 × 3,567 places.
+    // Noise in metres around the synchronised positions (GPS-like: 5 m is
+    // a good receiver, 500 m a lost one); fewer drift and speed levels than
+    // on Gardens Point: each Nordland localisation scores 3,576 × 3,567
+    // places.
     let kinds = sweep::kinds(
         "native",
-        vec![0.0, 200.0, 1000.0],
+        vec![0.0, 5.0, 20.0, 100.0, 500.0],
         vec![0.0, 0.5, 2.0],
         vec![0.5, 1.0, 2.0],
     );

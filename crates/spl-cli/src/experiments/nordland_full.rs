@@ -5,7 +5,7 @@
 
 use super::dataset::{projection, training_beyond, DatasetPlan};
 use super::family::{self, Family, PairSpec};
-use super::nordland_gps::gps_disagreement;
+use super::nordland_gps::{gps_disagreement, synchronised, synchronised_line};
 use crate::inputs::{load, prepare};
 use crate::plan::{PaperDataset, PaperTable, Skipped};
 use crate::planner::Planner;
@@ -30,25 +30,40 @@ pub(crate) fn dataset() -> DatasetPlan {
 
 fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
     let ds = spl_data::nordland::NAME;
-    let mut opts = LoadOptions::default();
-    opts.nordland.frame_set = spl_data::nordland::FrameSet::Fps01;
+    // The paper's protocol: both seasons at summer's time-aligned positions;
+    // fall's own log (row-aligned) only for the report's measurement of it.
+    let opts = synchronised(spl_data::nordland::FrameSet::Fps01);
+    let mut own = LoadOptions::default();
+    own.nordland.frame_set = spl_data::nordland::FrameSet::Fps01;
     let (summer, fall) = (load(ds, "summer", &opts)?, load(ds, "fall", &opts)?);
+    let fall_own = load(ds, "fall", &own)?;
     summer
         .check_aligned(&fall)
         .context("Nordland summer and fall are not frame-aligned")?;
-    let proj = projection(ds, &[&summer, &fall])?;
+    let proj = projection(ds, &[&summer, &fall, &fall_own])?;
+    let positions_line = synchronised_line(&summer, "fall");
+
     let su = prepare(p.cache, ds, "summer", summer, Some(&proj))?;
     let fa = prepare(p.cache, ds, "fall", fall, Some(&proj))?;
+    // Only for the report's measurement: no positions file, no image folder.
+    let fall_own_xy = fall_own
+        .positions
+        .as_ref()
+        .context("Nordland fall's own GPS log gave no positions")?
+        .to_metres(&proj)
+        .context("Nordland fall's own GPS to metres")?
+        .data;
     let n = su.images.len();
     p.plan.data.push(format!(
-        "Nordland full frames summer/fall: {} ({n} frames each: the paper's 0.1 fps set, 1-fps frames 1, 11, …, 35,761 (SPEC §6: 3,577), not the mirror's 10, 20, …; VGG16-NetVLAD at 224×224 on every frame; GPS from nordland_gps, row-aligned and tail-padded as DeepSeqSLAM does, projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E); ground truth by frame index, the videos being synchronised)",
+        "Nordland full frames summer/fall: {} ({n} frames each: the paper's 0.1 fps set, 1-fps frames 1, 11, …, 35,761 (SPEC §6: 3,577), not the mirror's 10, 20, …; VGG16-NetVLAD at 224×224 on every frame; GPS projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E); ground truth by frame index, the videos being synchronised)",
         root.display(),
         proj.lat0,
         proj.lon0
     ));
+    p.plan.data.push(positions_line);
     p.plan
         .data
-        .push(gps_disagreement(&su.xy, &fa.xy, ("summer", "fall")));
+        .push(gps_disagreement(&su.xy, &fall_own_xy, ("summer", "fall")));
     let s = p.s;
     let f = Family {
         batch: s.nordland_batch,
@@ -65,6 +80,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
                 title: format!("Nordland 0.1 fps summer→fall (full frames, {n} frames)"),
                 tables: vec![PaperTable::III],
                 hook: None,
+                positions_variant: false,
             }],
             s,
         )

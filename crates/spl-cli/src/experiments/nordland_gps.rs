@@ -1,6 +1,47 @@
-//! Nordland's GPS as the learned models' positional input: how far the
-//! query season's log is from the reference season's at the same
-//! (synchronised) frame. Both Nordland experiments state it in the report.
+//! Nordland's GPS as the learned models' positional input. The paper's
+//! protocol gives both seasons summer's log, time-aligned: the frames are
+//! synchronised across seasons, so that is frame j's position in every
+//! season ([`synchronised`]). A season's own log does not line up with the
+//! frames: [`gps_disagreement`] measures by how much, for the report.
+
+/// Loader options for the paper's protocol on `frame_set`: every season's
+/// positions from summer's log, aligned by time of day as seqNet's positions
+/// are (row 0 = 1-fps frame 163), frames in gaps of the log interpolated.
+pub(crate) fn synchronised(frame_set: spl_data::nordland::FrameSet) -> spl_data::LoadOptions {
+    let mut o = spl_data::LoadOptions::default();
+    o.nordland.frame_set = frame_set;
+    o.nordland.alignment = spl_data::nordland::GpsAlignment::TimeOfDayInterpolated {
+        first_row_frame: spl_data::nordland::SUMMER_FIRST_ROW_FRAME,
+    };
+    o.nordland.gps_season = Some("summer".into());
+    o
+}
+
+/// The report's line on the synchronised positions of `summer` (loaded
+/// with [`synchronised`]): where they come from and how many frames fell in
+/// gaps of the log.
+pub(crate) fn synchronised_line(summer: &spl_data::Traversal, query: &str) -> String {
+    let gaps = summer
+        .repairs
+        .iter()
+        .find(|r| r.message.contains("fall in gaps of the log"))
+        .map(|r| r.message.clone())
+        .unwrap_or_else(|| "no frame falls in a gap of the log".into());
+    let before = summer
+        .frame_ids
+        .iter()
+        .filter(|id| {
+            id.trim_start_matches("images-")
+                .parse::<u32>()
+                .is_ok_and(|n| n < spl_data::nordland::SUMMER_FIRST_ROW_FRAME)
+        })
+        .count();
+    format!(
+        "Nordland positions (the paper's protocol): summer and {query} both get summer's GPS log (nordland_gps/summer.csv) aligned by time of day as seqNet's positions are (row 0 = 1-fps frame {}); the seasons' frames are synchronised, so frame j of {query} is at summer's position at j. {gaps}; {before} frames precede the log's start (1-fps frames before {}) and take its first position",
+        spl_data::nordland::SUMMER_FIRST_ROW_FRAME,
+        spl_data::nordland::SUMMER_FIRST_ROW_FRAME,
+    )
+}
 
 /// How far the query season's GPS is from the reference season's at the
 /// same (synchronised) frame: the positional input the learned models get on
@@ -38,7 +79,7 @@ pub(crate) fn gps_disagreement(
         .collect();
     let (r, q) = names;
     format!(
-        "Nordland GPS as the learned models' positional input: the {q} log at frame j lies a median {:.1} km from the {r} log at the same frame ({:.0} % of frames within 200 m, {:.0} % within 1 km); the nearest {r} position is a median {:.0} frames away from j (measured here on the row-aligned logs). The frames are synchronised across seasons (ground truth j ↔ j), the per-second GPS logs are not: the query's positions point tens of frames away from its place, so on Nordland positions mislead SPL/BL rather than help them",
+        "Nordland {q}'s own GPS log (row-aligned, as DeepSeqSLAM's code reads it) against the positions above: at frame j it lies a median {:.1} km from {r}'s position at j ({:.0} % of frames within 200 m, {:.0} % within 1 km); the nearest {r} position is a median {:.0} frames away from j. The frames are synchronised across seasons (ground truth j ↔ j), the per-second logs are not, so a query given its own log gets positions that point tens of frames away from its place",
         median(same.clone()) / 1000.0,
         100.0 * within(200.0),
         100.0 * within(1000.0),
@@ -67,7 +108,7 @@ mod tests {
         let r = track(200, 0.0);
         let same = gps_disagreement(&r, &r, ("summer", "fall"));
         assert!(
-            same.contains("the fall log at frame j lies a median 0.0 km from the summer log")
+            same.contains("at frame j it lies a median 0.0 km from summer's position at j")
                 && same.contains("100 % of frames within 200 m")
                 && same.contains("median 0 frames away"),
             "{same}"

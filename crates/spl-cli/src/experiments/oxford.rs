@@ -101,6 +101,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
             title: format!("Oxford RobotCar overcast→{q} ({n} frames)"),
             tables: vec![PaperTable::III],
             hook: None,
+            positions_variant: false,
         })
         .collect();
     let f = Family {

@@ -218,6 +218,7 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
         ),
         tables: Vec::new(),
         hook: None,
+        positions_variant: false,
     };
     let f = Family {
         models: if with_positions {

@@ -69,6 +69,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
             title: format!("St Lucia {}→{q}", st_lucia::REFERENCE),
             tables: Vec::new(),
             hook: None,
+            positions_variant: false,
         })
         .collect();
     let f = Family {

@@ -73,9 +73,33 @@ pub(super) fn weights(o: &mut String, plan: &Plan) {
         if plan.weights.paper {
             ""
         } else {
-            " **These are not the paper's weights** (NetVLAD + WPCA trained on Pittsburgh 30k), so the front-end is weaker and every number below differs from the paper's for that reason first."
+            " **These are not the paper's weights** (NetVLAD + WPCA trained on Pittsburgh 30k), so the front-end differs and every number below differs from the paper's for that reason first."
         }
     );
+    if let Some(f) = &plan.weights.fitted_on {
+        let _ = write!(
+            o,
+            "**NetVLAD fitted on**: `{}` ({} images{}). ",
+            f.folder,
+            f.images,
+            if f.digest.is_some() {
+                ""
+            } else {
+                "; the manifest has no digest of them, so they were not compared with this run's queries"
+            }
+        );
+        match plan.weights.not_held_out() {
+            Some(w) => {
+                let _ = writeln!(o, "**Not held out**: {w}.\n");
+            }
+            None if f.digest.is_some() => {
+                let _ = writeln!(o, "None of this run's query traversals is among them (compared by the images' names and contents).\n");
+            }
+            None => {
+                let _ = writeln!(o, "\n");
+            }
+        }
+    }
 }
 
 /// The data's provenance, a line per dataset.
