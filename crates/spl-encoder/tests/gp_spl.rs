@@ -145,6 +145,7 @@ impl Trained {
             checkpoint_every: 0,
             engine: Engine::Fast,
             augment: Default::default(),
+            stop_at_top1: None,
         };
         let frames = pre.frames(&cfg, r, Some(pos), "day_right").unwrap();
         let t0 = Instant::now();

@@ -89,6 +89,11 @@ pub struct TrainParams {
     /// records when off, so they read as before it existed).
     #[serde(default, skip_serializing_if = "Augment::is_off")]
     pub augment: Augment,
+    /// Stop before `epochs` once an epoch's training top-1 reaches this
+    /// fraction (off by default, the paper's fixed epoch count; left out of
+    /// the JSON records when off). Like `epochs` it may change on resume.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_at_top1: Option<f64>,
 }
 
 impl Default for TrainParams {
@@ -103,6 +108,7 @@ impl Default for TrainParams {
             checkpoint_every: 50,
             engine: Engine::Fast,
             augment: Augment::default(),
+            stop_at_top1: None,
         }
     }
 }
@@ -138,6 +144,9 @@ impl TrainParams {
                 p.min_lr,
                 format!("must be in [0, lr = {}]", a.lr),
             ));
+        }
+        if let Some(t) = self.stop_at_top1.filter(|t| !(*t > 0.0 && *t <= 1.0)) {
+            return Err(Error::param("stop_at_top1", t, "must be in (0, 1]"));
         }
         if self.batch_size == Some(0) {
             return Err(Error::param(
@@ -750,7 +759,7 @@ impl TrainRun {
         let mut training = serde_json::to_value(&self.params).expect("serialisable");
         // Settings that may change on resume are left out of the fingerprint.
         let mut fp_params = training.clone();
-        for k in ["epochs", "checkpoint_every"] {
+        for k in ["epochs", "checkpoint_every", "stop_at_top1"] {
             fp_params.as_object_mut().map(|o| o.remove(k));
         }
         if self.params.augment.perturbs_positions() {
@@ -806,7 +815,12 @@ impl TrainRun {
             runtime: serde_json::to_value(runtime).expect("serialisable"),
         };
         let t0 = Instant::now();
-        while trainer.epoch < self.params.epochs {
+        let reached = |e: Option<&EpochLog>| {
+            e.zip(self.params.stop_at_top1)
+                .is_some_and(|(e, t)| e.top1 >= t)
+        };
+        // A resumed run that had already stopped early trains no further.
+        while trainer.epoch < self.params.epochs && !reached(log.last()) {
             let e = trainer.try_epoch()?;
             on_epoch(&e, self.params.epochs);
             log.push(e);
@@ -824,6 +838,7 @@ impl TrainRun {
             "tool": "spl-train",
             "record": self.record,
             "checkpoint": meta,
+            "stopped_early": reached(log.last()) && trainer.epoch < self.params.epochs,
             "seconds_this_session": t0.elapsed().as_secs_f64(),
             "seconds_per_epoch_mean": log.iter().map(|e| e.seconds).sum::<f64>() / log.len().max(1) as f64,
         });
@@ -949,6 +964,7 @@ fn fingerprint_label(path: &str) -> String {
         "params.batch_size" => "--batch-size",
         "params.seed" => "--seed",
         "params.engine" => "--engine",
+        "params.stop_at_top1" => "--stop-at-top1",
         "params.augment" => "augmentation (--augment-*)",
         "params.augment.speed" => "--augment-speed",
         "params.augment.noise" => "--augment-noise",

@@ -98,6 +98,12 @@ struct Args {
     /// Checkpoint every this many epochs (0: only at the end).
     #[arg(long, default_value_t = 50)]
     checkpoint_every: u64,
+    /// Stop before --epochs once an epoch's training top-1 (measured on its
+    /// forward passes, before their updates) reaches this fraction, e.g.
+    /// 0.995. Off by default (the paper trains a fixed number of epochs).
+    /// run.json says whether it stopped early; may change on --resume.
+    #[arg(long, value_name = "FRACTION")]
+    stop_at_top1: Option<f64>,
     /// Augmentation (off by default): each epoch also trains one window per
     /// class resampled at a speed drawn uniformly in [MIN, MAX] frames per
     /// step (e.g. 0.5,2): the window still ends at its class's frame, its
@@ -254,6 +260,7 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
             drift: a.augment_drift,
             unit: a.augment_unit,
         },
+        stop_at_top1: a.stop_at_top1,
     };
     let mut inputs = serde_json::json!({
         "reference": a.reference,

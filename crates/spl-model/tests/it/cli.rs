@@ -784,3 +784,58 @@ fn train_and_localize_write_the_run_record() {
     assert_eq!(rec.settings["resolved"]["threads"], 1);
     assert_eq!(run["tool"], "spl-localize");
 }
+
+#[test]
+fn training_stops_once_top1_reaches_the_target_and_stays_stopped_on_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (d, p) = write_inputs(dir);
+    let with = |extra: &[&str]| -> Vec<String> {
+        ["--hidden", "32", "--lr", "0.01"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let run = |extra: &[&str]| {
+        let a = with(extra);
+        ok(train(
+            dir,
+            &d,
+            &p,
+            "early",
+            &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        ));
+    };
+    run(&["--epochs", "400", "--stop-at-top1", "1"]);
+    let log = spl_model::train::read_log(&dir.join("early/train_log.csv")).unwrap();
+    let last = log.last().unwrap();
+    assert!(last.epoch < 400, "never reached top-1 1.0 in 400 epochs");
+    assert_eq!(last.top1, 1.0, "stopped at top-1 {}", last.top1);
+    assert!(log[..log.len() - 1].iter().all(|e| e.top1 < 1.0));
+    let record = json(&dir.join("early/run.json"));
+    assert_eq!(record["stopped_early"], true, "{record}");
+    assert_eq!(record["checkpoint"]["epochs_done"], last.epoch);
+    // A resume with more epochs trains no further: the target was reached.
+    let before = std::fs::read(dir.join("early/model.safetensors")).unwrap();
+    run(&["--epochs", "500", "--stop-at-top1", "1", "--resume"]);
+    let again = spl_model::train::read_log(&dir.join("early/train_log.csv")).unwrap();
+    assert_eq!(again.len(), log.len());
+    assert!(before == std::fs::read(dir.join("early/model.safetensors")).unwrap());
+    // Without the target the same resume goes on to --epochs.
+    run(&["--resume", "--epochs", &(last.epoch + 2).to_string()]);
+    let log = spl_model::train::read_log(&dir.join("early/train_log.csv")).unwrap();
+    assert_eq!(log.len() as u64, last.epoch + 2);
+    assert_eq!(json(&dir.join("early/run.json"))["stopped_early"], false);
+    for bad in ["0", "1.5", "nan"] {
+        let e = err(train(dir, &d, &p, "bad", &["--stop-at-top1", bad]));
+        assert!(
+            e.contains("stop_at_top1") || e.contains("--stop-at-top1"),
+            "{bad}: {e}"
+        );
+        assert!(
+            !dir.join("bad").exists(),
+            "{bad}: an output folder was left"
+        );
+    }
+}

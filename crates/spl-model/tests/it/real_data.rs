@@ -143,6 +143,7 @@ fn run(
         checkpoint_every: 0,
         engine: Engine::Fast,
         augment: Default::default(),
+        stop_at_top1: None,
     };
     let rf = pre.frames(&cfg, r, Some(pos), "day_right").unwrap();
     let mut t = Trainer::new(cfg.clone(), p, rf, Device::Cpu).unwrap();
