@@ -6,6 +6,13 @@ use spl_cli::settings::Settings;
 use spl_cli::stage::StageCache;
 use std::path::PathBuf;
 
+// Nordland's training schedule, chosen by measurement
+// (docs/results/nordland-training.md).
+const NORDLAND_BATCH: usize = 64;
+const NORDLAND_LR: f64 = 3e-3;
+const NORDLAND_POSITION_WEIGHT: f64 = 30.0;
+const NORDLAND_STOP_AT_TOP1: f64 = 0.99;
+
 /// Sequential Place Learning (Chancán & Milford) in Rust.
 #[derive(Parser, Debug)]
 #[command(version, about)]
@@ -157,13 +164,25 @@ struct ReproduceArgs {
     /// Training epochs on Gardens Point (paper: 200).
     #[arg(long, default_value_t = 200)]
     gp_epochs: usize,
-    /// Training epochs on Nordland (cut far below the paper's for the 30-minute budget; the report says so).
-    #[arg(long, default_value_t = 20)]
+    /// Training epochs on Nordland, at most (with the default mini-batches, lr and position weight
+    /// training top-1 is ~0.92 after 25; the paper's full-batch schedule needs thousands).
+    #[arg(long, default_value_t = 25)]
     nordland_epochs: usize,
     /// Windows per mini-batch on Nordland (0 = all windows, the paper's full batch). Mini-batches
     /// cost more per epoch: the per-frame input products are shared only within a batch.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = NORDLAND_BATCH)]
     nordland_batch: usize,
+    /// Adam learning rate on Nordland (paper: 1e-3).
+    #[arg(long, default_value_t = NORDLAND_LR)]
+    nordland_lr: f64,
+    /// Weight w on the standardised GPS positions on Nordland (paper: 500; see docs/results/nordland-training.md
+    /// for why the default differs).
+    #[arg(long, default_value_t = NORDLAND_POSITION_WEIGHT)]
+    nordland_position_weight: f64,
+    /// Stop a Nordland training before --nordland-epochs once its training top-1 reaches this
+    /// fraction (0 = train every epoch, the paper's way).
+    #[arg(long, default_value_t = NORDLAND_STOP_AT_TOP1)]
+    nordland_stop_at_top1: f64,
     /// Training epochs on the datasets beyond the mirror, when present: Nordland full frames
     /// (3,577), Oxford RobotCar (1,000) and St Lucia (4,000 frames). The paper: 200 epochs for
     /// ~200 frames, up to 3,000 for 35K frames. Nordland full frames also take --nordland-batch.
@@ -276,8 +295,8 @@ fn settings(c: &Common) -> Settings {
         weights: c.weights.clone(),
         tw: c.tw,
         gp_epochs: 200,
-        nordland_epochs: 20,
-        nordland_batch: None,
+        nordland_epochs: 25,
+        nordland_schedule: spl_cli::tools::Schedule::PAPER,
         large_epochs: 200,
         tolerance: 2,
         jobs: c.jobs.map_or(cores, |j| j as usize),
@@ -317,13 +336,31 @@ fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     if let Some(tw) = a.tw_sweep.iter().find(|&&t| t == 0) {
         anyhow::bail!("--tw-sweep {tw}: every TW must be at least 1");
     }
+    if !(a.nordland_lr.is_finite() && a.nordland_lr > 0.0) {
+        anyhow::bail!("--nordland-lr {}: must be a positive number", a.nordland_lr);
+    }
+    let w = a.nordland_position_weight;
+    if !(w.is_finite() && w > 0.0) {
+        anyhow::bail!("--nordland-position-weight {w}: must be a positive number");
+    }
+    if !(0.0..=1.0).contains(&a.nordland_stop_at_top1) {
+        anyhow::bail!(
+            "--nordland-stop-at-top1 {}: must be a fraction in [0, 1] (0 = off)",
+            a.nordland_stop_at_top1
+        );
+    }
     let c = &a.common;
     let record = spl_core::record::RunRecord::start("spl reproduce", env!("CARGO_PKG_VERSION"))
         .with_settings(options);
     let s = Settings {
         gp_epochs: a.gp_epochs,
         nordland_epochs: a.nordland_epochs,
-        nordland_batch: (a.nordland_batch > 0).then_some(a.nordland_batch),
+        nordland_schedule: spl_cli::tools::Schedule {
+            batch: (a.nordland_batch > 0).then_some(a.nordland_batch),
+            lr: Some(a.nordland_lr),
+            position_weight: Some(a.nordland_position_weight),
+            stop_at_top1: (a.nordland_stop_at_top1 > 0.0).then_some(a.nordland_stop_at_top1),
+        },
         large_epochs: a.large_epochs,
         tolerance: a.tolerance,
         full: a.full,

@@ -14,8 +14,9 @@ pub struct Settings {
     pub gp_epochs: usize,
     /// Epochs on Nordland.
     pub nordland_epochs: usize,
-    /// Mini-batch on Nordland, 64×32 and full frames (None = all windows, the paper's full batch).
-    pub nordland_batch: Option<usize>,
+    /// Batch, learning rate, position weight and early stop on Nordland,
+    /// 64×32 and full frames.
+    pub nordland_schedule: crate::tools::Schedule,
     /// Epochs on the datasets beyond the mirror: Nordland full frames,
     /// Oxford RobotCar, St Lucia.
     pub large_epochs: usize,

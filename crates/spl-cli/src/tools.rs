@@ -92,10 +92,64 @@ pub struct TrainArgs {
     pub epochs: usize,
     /// `--seed`.
     pub seed: u64,
-    /// `--batch-size` (None: all windows, the paper's full batch).
-    pub batch: Option<usize>,
+    /// Batch, learning rate, position weight and early stop.
+    pub schedule: Schedule,
     /// Robustness options.
     pub augment: Vec<Augment>,
+}
+
+/// How a learned model is trained besides its epochs; each `None` leaves
+/// spl-train's default, the paper's setting, and writes no option.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Schedule {
+    /// `--batch-size` (None: all windows, the paper's full batch).
+    pub batch: Option<usize>,
+    /// `--lr` (None: Adam lr 1e-3).
+    pub lr: Option<f64>,
+    /// `--position-weight` (None: w = 500). Written only for the models that
+    /// read positions.
+    pub position_weight: Option<f64>,
+    /// `--stop-at-top1` (None: every epoch is trained).
+    pub stop_at_top1: Option<f64>,
+}
+
+impl Schedule {
+    /// The paper's: full batch, lr 1e-3, w = 500, a fixed number of epochs.
+    pub const PAPER: Schedule = Schedule {
+        batch: None,
+        lr: None,
+        position_weight: None,
+        stop_at_top1: None,
+    };
+
+    /// For a report's training line: what differs from the paper's schedule
+    /// after `epochs` epochs, e.g. "up to 30 epochs, stopping once training
+    /// top-1 reaches 0.99, mini-batches of 64 windows, Adam lr 1e-3".
+    pub fn describe(&self, epochs: &str) -> String {
+        let mut out = match self.stop_at_top1 {
+            Some(t) => format!("up to {epochs}, stopping once training top-1 reaches {t}"),
+            None => epochs.to_string(),
+        };
+        out.push_str(&match self.batch {
+            Some(b) => format!(", mini-batches of {b} windows"),
+            None => ", full batch (all windows)".into(),
+        });
+        out.push_str(&format!(", Adam lr {:e}", self.lr.unwrap_or(1e-3)));
+        out
+    }
+
+    /// Whether batch, learning rate or position weight differ from the
+    /// paper's (an early stop alone does not).
+    pub fn differs_from_paper(&self) -> bool {
+        self.batch.is_some()
+            || self.lr.is_some_and(|lr| lr != 1e-3)
+            || self.position_weight.is_some_and(|w| w != 500.0)
+    }
+
+    /// The position weight as the report states it ("× 500").
+    pub fn weight(&self) -> String {
+        format!("× {}", self.position_weight.unwrap_or(500.0))
+    }
 }
 
 impl TrainArgs {
@@ -107,7 +161,7 @@ impl TrainArgs {
             tw,
             epochs,
             seed: 0,
-            batch: None,
+            schedule: Schedule::PAPER,
             augment: Vec::new(),
         }
     }
@@ -129,8 +183,19 @@ impl TrainArgs {
             "--seed".into(),
             self.seed.to_string(),
         ]);
-        if let Some(b) = self.batch {
+        let sc = &self.schedule;
+        if let Some(b) = sc.batch {
             a.extend(["--batch-size".into(), b.to_string()]);
+        }
+        if let Some(lr) = sc.lr {
+            a.extend(["--lr".into(), lr.to_string()]);
+        }
+        let reads_positions = self.inputs != Some(LearnedInputs::Descriptors);
+        if let Some(w) = sc.position_weight.filter(|_| reads_positions) {
+            a.extend(["--position-weight".into(), w.to_string()]);
+        }
+        if let Some(t) = sc.stop_at_top1 {
+            a.extend(["--stop-at-top1".into(), t.to_string()]);
         }
         for x in &self.augment {
             a.extend(x.to_args());
@@ -436,9 +501,52 @@ mod tests {
     }
 
     #[test]
+    fn a_schedule_writes_its_options_and_the_weight_only_where_positions_are_read() {
+        let schedule = Schedule {
+            batch: Some(64),
+            lr: Some(0.003),
+            position_weight: Some(5.0),
+            stop_at_top1: Some(0.99),
+        };
+        let tail = |inputs| {
+            let mut t = TrainArgs::model(Arch::Spl, inputs, 10, 30);
+            t.schedule = schedule;
+            t.to_args()[8..].to_vec()
+        };
+        let words = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
+        let common = "--seed 0 --batch-size 64 --lr 0.003";
+        assert_eq!(
+            tail(LearnedInputs::Both),
+            words(&format!("{common} --position-weight 5 --stop-at-top1 0.99"))
+        );
+        assert_eq!(
+            tail(LearnedInputs::Descriptors),
+            words(&format!("{common} --stop-at-top1 0.99"))
+        );
+        assert_eq!(
+            schedule.describe("30 epochs"),
+            "up to 30 epochs, stopping once training top-1 reaches 0.99, mini-batches of 64 windows, Adam lr 3e-3"
+        );
+        assert_eq!(
+            Schedule::PAPER.describe("50 epochs"),
+            "50 epochs, full batch (all windows), Adam lr 1e-3"
+        );
+        assert_eq!(Schedule::PAPER.weight(), "× 500");
+        assert!(schedule.differs_from_paper());
+        assert!(!Schedule::PAPER.differs_from_paper());
+        let paper_values = Schedule {
+            lr: Some(1e-3),
+            position_weight: Some(500.0),
+            stop_at_top1: Some(0.99),
+            ..Schedule::PAPER
+        };
+        assert!(!paper_values.differs_from_paper());
+    }
+
+    #[test]
     fn train_options_leave_out_what_is_unset() {
         let mut t = TrainArgs::model(Arch::DeepSeqSlam, LearnedInputs::Both, 10, 200);
-        t.batch = Some(64);
+        t.schedule.batch = Some(64);
         assert_eq!(
             t.to_args(),
             strings(&[

@@ -55,6 +55,30 @@ fn tw_sweep_of_zero_is_rejected_before_any_work() {
 }
 
 #[test]
+fn bad_nordland_schedules_are_rejected_before_any_work() {
+    for (flag, value) in [
+        ("--nordland-lr", "0"),
+        ("--nordland-lr", "nan"),
+        ("--nordland-position-weight", "0"),
+        ("--nordland-stop-at-top1", "1.5"),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let o = spl()
+            .args(["reproduce", "--dry-run", flag, value, "--out"])
+            .arg(tmp.path())
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{flag} {value} was accepted");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.to_lowercase().contains(&format!("{flag} {value}")),
+            "{flag}: {e}"
+        );
+        assert!(!tmp.path().join("cache").exists());
+    }
+}
+
+#[test]
 fn zero_jobs_or_threads_are_rejected_before_any_work() {
     for flag in ["--jobs", "--threads-per-job"] {
         let tmp = tempfile::tempdir().unwrap();

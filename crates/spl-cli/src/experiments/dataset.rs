@@ -4,6 +4,7 @@
 use crate::plan::Skipped;
 use crate::planner::Planner;
 use crate::settings::Settings;
+use crate::tools::Schedule;
 use anyhow::{Context, Result};
 use spl_data::{LocalProjection, Traversal};
 use std::path::Path;
@@ -65,14 +66,11 @@ pub(crate) fn projection(dataset: &str, ts: &[&Traversal]) -> Result<LocalProjec
 }
 
 /// The training line of the datasets beyond the mirror.
-pub(crate) fn training_beyond(s: &Settings, batch: Option<usize>) -> String {
+pub(crate) fn training_beyond(s: &Settings, schedule: &Schedule) -> String {
     format!(
-        "{} epochs (`--large-epochs`), {}, Adam lr 1e-3, plateau on top-1, TW {}, GPS in local metres standardised × 500, seed 0",
-        s.large_epochs,
-        match batch {
-            Some(b) => format!("mini-batches of {b} windows"),
-            None => "full batch (all windows)".into(),
-        },
-        s.tw
+        "{}, plateau on top-1, TW {}, GPS in local metres standardised {}, seed 0",
+        schedule.describe(&format!("{} epochs (`--large-epochs`)", s.large_epochs)),
+        s.tw,
+        schedule.weight()
     )
 }

@@ -11,7 +11,9 @@ use crate::plan::{Experiment, FrontEnd, PaperDataset, PaperTable};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::stage::Stage;
-use crate::tools::{Arch, Distance, EvalArgs, GroundTruth, LearnedInputs, MatchArgs, TrainArgs};
+use crate::tools::{
+    Arch, Distance, EvalArgs, GroundTruth, LearnedInputs, MatchArgs, Schedule, TrainArgs,
+};
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::collections::BTreeMap;
@@ -228,7 +230,7 @@ pub(crate) struct Family {
     pub classical: Vec<Classical>,
     pub extra: Vec<ExtraModel>,
     pub epochs: usize,
-    pub batch: Option<usize>,
+    pub schedule: Schedule,
     /// How matches are judged.
     pub truth: Truth,
     /// The experiments' training line.
@@ -261,9 +263,9 @@ impl Family {
             classical: classical_on_cnn(s.tw),
             extra: Vec::new(),
             epochs: s.large_epochs,
-            batch: None,
+            schedule: Schedule::PAPER,
             truth: Truth::Frames,
-            training: super::dataset::training_beyond(s, None),
+            training: super::dataset::training_beyond(s, &Schedule::PAPER),
             costs: Costs::BY_FRAMES,
         }
     }
@@ -361,7 +363,7 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
         let (d, inp) = traversal(r)?;
         for m in &f.models {
             let mut args = TrainArgs::model(m.arch, m.inputs, s.tw, f.epochs);
-            args.batch = f.batch;
+            args.schedule = f.schedule;
             let cost = f.costs.train(m) * f.epochs as f64 * f.costs.scale(inp);
             let name = format!("train-{}-{r}-{}", f.tag, m.label.to_lowercase());
             let st = p.train(&name, d, inp, args, cost);

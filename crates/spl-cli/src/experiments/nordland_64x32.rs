@@ -167,16 +167,19 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         classical: classical(s.tw),
         extra: Vec::new(),
         epochs: s.nordland_epochs,
-        batch: s.nordland_batch,
+        schedule: s.nordland_schedule,
         truth: family::Truth::Frames,
         training: format!(
-            "{} epochs, {}, Adam lr 1e-3, plateau on top-1, TW {}, GPS standardised × 500, seed 0",
-            s.nordland_epochs,
-            match s.nordland_batch {
-                Some(b) => format!("mini-batches of {b} windows"),
-                None => "full batch".into(),
-            },
-            s.tw
+            "{}, plateau on top-1, TW {}, GPS standardised {}, seed 0{}",
+            s.nordland_schedule
+                .describe(&format!("{} epochs", s.nordland_epochs)),
+            s.tw,
+            s.nordland_schedule.weight(),
+            if s.nordland_schedule.differs_from_paper() {
+                " (not the paper's full batch, lr 1e-3 and × 500, with which 20 epochs leave every model near chance: docs/results/nordland-training.md)"
+            } else {
+                ""
+            }
         ),
         costs: Costs {
             learned: [3.0, 10.0, 18.0],

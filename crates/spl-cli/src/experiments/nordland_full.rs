@@ -66,8 +66,8 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         .push(gps_disagreement(&su.xy, &fall_own_xy, ("summer", "fall")));
     let s = p.s;
     let f = Family {
-        batch: s.nordland_batch,
-        training: training_beyond(s, s.nordland_batch),
+        schedule: s.nordland_schedule,
+        training: training_beyond(s, &s.nordland_schedule),
         ..Family::cnn(
             "nordland-full",
             PaperDataset::Nordland,

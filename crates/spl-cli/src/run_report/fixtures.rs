@@ -89,7 +89,7 @@ pub(super) fn settings() -> Settings {
         tw: 10,
         gp_epochs: 1,
         nordland_epochs: 1,
-        nordland_batch: None,
+        nordland_schedule: crate::tools::Schedule::PAPER,
         large_epochs: 1,
         tolerance: 2,
         jobs: 1,
