@@ -165,7 +165,7 @@ struct ReproduceArgs {
     #[arg(long, default_value_t = 200)]
     gp_epochs: usize,
     /// Training epochs on Nordland, at most (with the default mini-batches, lr and position weight
-    /// training top-1 is ~0.92 after 25; the paper's full-batch schedule needs thousands).
+    /// training top-1 is 0.92-0.93 after 25; the paper's full-batch schedule needs thousands).
     #[arg(long, default_value_t = 25)]
     nordland_epochs: usize,
     /// Windows per mini-batch on Nordland (0 = all windows, the paper's full batch). Mini-batches
