@@ -104,8 +104,7 @@
 //! below 255 places, 2 below 65,535, else 4): 9 bytes per node with the
 //! defaults, 115 MB at 3,576 × 3,576.
 
-use crate::difference::Gemm;
-use crate::pairwise::similarity_scores;
+use crate::pairwise::checked_cosine_similarity;
 use crate::validate;
 use ndarray::{Array2, ArrayView2, ShapeBuilder};
 use rayon::prelude::*;
@@ -555,8 +554,7 @@ impl Matcher for Ism {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
-        let s = similarity_scores(&Gemm::cosine(reference, query), None);
+        let s = checked_cosine_similarity(reference, query)?;
         self.match_similarity(s.view())
     }
 }

@@ -41,8 +41,7 @@
 //! Cost: sequential (the search is inherently online); memory proportional to the
 //! visited nodes plus the similarity matrix `N_r × N_q` that it reads.
 
-use crate::difference::Gemm;
-use crate::pairwise::similarity_scores;
+use crate::pairwise::checked_cosine_similarity;
 use crate::validate;
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
@@ -343,8 +342,7 @@ impl Matcher for Opr {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
-        let s = similarity_scores(&Gemm::cosine(reference, query), None);
+        let s = checked_cosine_similarity(reference, query)?;
         self.match_similarity(s.view())
     }
 }

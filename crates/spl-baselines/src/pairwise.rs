@@ -85,6 +85,16 @@ impl Pairwise {
     }
 }
 
+/// The cosine similarity matrix `[reference × query]` of a checked
+/// descriptor pair: what the path-search matchers (OPR, ISM) search.
+pub(crate) fn checked_cosine_similarity(
+    reference: ArrayView2<f32>,
+    query: ArrayView2<f32>,
+) -> Result<Array2<f32>> {
+    validate::descriptor_pair(reference, query)?;
+    Ok(similarity_scores(&Gemm::cosine(reference, query), None))
+}
+
 /// Similarity scores of every pair through `gemm`, blocks of queries in parallel.
 /// The result is `[reference × query]`, column-major in memory.
 pub(crate) fn similarity_scores(gemm: &Gemm, progress: Option<&Progress>) -> Array2<f32> {
