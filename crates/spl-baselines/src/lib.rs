@@ -6,7 +6,8 @@
 //! Browning ([`hmm`]), ABLE's concatenated-sequence matching ([`able`]) and
 //! Vysotska & Stachniss's lazy graph search OPR ([`opr`]) and its offline
 //! shortest-path predecessor ISM ([`ism`]), Neubert et al.'s minicolumn
-//! network MCN ([`mcn`]), plus the
+//! network MCN ([`mcn`]), a filter beyond the paper that fuses vision with
+//! imperfect positions ([`fusion`]), plus the
 //! patch-normalised pixel front-end that lets SeqSLAM run on raw images
 //! ([`pixel`]). Every method follows the same shape (linfa's): an `XParams`
 //! builder holding the reference defaults, `check()` that rejects invalid values
@@ -52,6 +53,7 @@ pub mod able;
 pub mod delta;
 pub mod difference;
 pub mod error;
+pub mod fusion;
 pub mod hmm;
 pub mod ism;
 pub mod mcn;
@@ -68,6 +70,7 @@ pub use able::{Able, AbleDistance, AbleParams};
 pub use delta::{delta_descriptors, DeltaDescriptors, DeltaParams};
 pub use difference::{Difference, DifferenceSource};
 pub use error::{Error, Result};
+pub use fusion::{Fusion, FusionFilter, FusionParams, FusionStep};
 pub use hmm::{Hmm, HmmParams};
 pub use ism::{FanOutWindow, Ism, IsmParams, IsmSolution};
 pub use mcn::{Mcn, McnParams, McnTies};

@@ -27,6 +27,7 @@ use crate::{
     Able, AbleParams, DeltaDescriptors, DeltaParams, Hmm, HmmParams, Opr, OprParams, Pairwise,
     PairwiseParams, SeqSlam, SeqSlamParams,
 };
+use crate::{Fusion, FusionParams};
 use crate::{Ism, IsmParams};
 use crate::{Mcn, McnParams};
 use ndarray::Array2;
@@ -51,6 +52,12 @@ pub enum MethodSpec {
     Opr(OprParams),
     Ism(IsmParams),
     Mcn(McnParams),
+    /// The fusion filter, with the positions files of both traversals
+    /// (one row per frame) when it is to read positions.
+    Fusion {
+        params: FusionParams,
+        positions: Option<(PathBuf, PathBuf)>,
+    },
 }
 
 /// What a precomputed matrix holds.
@@ -112,6 +119,7 @@ enum Validated {
     Opr(Opr),
     Ism(Ism),
     Mcn(Mcn),
+    Fusion(Box<Fusion>, Option<(PathBuf, PathBuf)>),
 }
 
 impl Validated {
@@ -125,6 +133,7 @@ impl Validated {
             Validated::Opr(m) => m,
             Validated::Ism(m) => m,
             Validated::Mcn(m) => m,
+            Validated::Fusion(m, _) => m.as_ref(),
         }
     }
 }
@@ -150,6 +159,10 @@ impl MethodSpec {
             // One dynamic programme over the matrix (about 1 s at 3,576 × 3,576); no progress.
             MethodSpec::Ism(p) => Validated::Ism(p.check()?),
             MethodSpec::Mcn(p) => Validated::Mcn(with_progress!(p.check()?)),
+            // A filter over the frames; about 1 ms a frame, no progress.
+            MethodSpec::Fusion { params, positions } => {
+                Validated::Fusion(Box::new(params.check()?), positions.clone())
+            }
         })
     }
 }
@@ -235,6 +248,34 @@ fn load_traversal(path: &Path, pixel: &crate::PixelFrontEnd) -> Result<Loaded> {
     }
 }
 
+/// The fusion filter with both traversals' positions, when it reads them:
+/// one positions row per frame, taken for each descriptor row's frame.
+fn attach_positions(m: &Validated, r: &Loaded, q: &Loaded) -> spl_core::Result<Option<Fusion>> {
+    let Validated::Fusion(f, Some((rp, qp))) = m else {
+        return Ok(None);
+    };
+    let rows = |path: &Path, side: &Loaded| -> spl_core::Result<Array2<f64>> {
+        let all = spl_core::positions::read(path)?;
+        let frames: Vec<usize> = match &side.frames {
+            Some(f) => f.clone(),
+            None => (0..side.data.nrows()).collect(),
+        };
+        let need = frames.last().map_or(0, |&l| l + 1);
+        if side.frames.is_none() && all.nrows() != side.data.nrows() || all.nrows() < need {
+            return Err(spl_core::Error::Shape {
+                what: path.display().to_string(),
+                expected: format!(
+                    "one position per frame ({} frames)",
+                    need.max(side.data.nrows())
+                ),
+                got: format!("{} rows", all.nrows()),
+            });
+        }
+        Ok(all.select(ndarray::Axis(0), &frames))
+    };
+    Ok(Some(f.clone().with_positions(rows(rp, r)?, rows(qp, q)?)?))
+}
+
 /// Refuses to overwrite outputs unless `force`.
 fn check_outputs(out: &Path, force: bool) -> Result<()> {
     if force {
@@ -261,6 +302,11 @@ fn check_matrix_input(m: &Validated, kind: MatrixKind) -> spl_core::Result<()> {
             "method",
             "mcn",
             "MCN encodes descriptors (sLSBH) and learns their sequence; it cannot run on a precomputed matrix",
+        )),
+        (Validated::Fusion(..), _) => Err(crate::validate::param(
+            "method",
+            "fusion",
+            "the fusion filter calibrates its vision on the reference descriptors; it cannot run on a precomputed matrix",
         )),
         (Validated::Opr(_), MatrixKind::Difference) => Err(crate::validate::param(
             "matrix_kind",
@@ -293,7 +339,7 @@ fn run_on_matrix(
             MatrixKind::Similarity => i.match_similarity(d.view()),
             MatrixKind::Difference => i.match_cost(d.view()),
         },
-        Validated::Delta(_) | Validated::Mcn(_) => {
+        Validated::Delta(_) | Validated::Mcn(_) | Validated::Fusion(..) => {
             unreachable!("rejected by check_matrix_input")
         }
     }
@@ -302,21 +348,25 @@ fn run_on_matrix(
 /// Validates, loads, matches and writes. See the module docs.
 pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     let t0 = Instant::now();
-    let method = cfg.method.check(cfg.progress.clone())?;
+    let mut method = cfg.method.check(cfg.progress.clone())?;
     let pixel = cfg.pixel.check()?;
     check_outputs(&cfg.out, cfg.force)?;
     if let MatchInputs::Matrix { kind, .. } = &cfg.inputs {
         check_matrix_input(&method, *kind)?;
     }
-    let matcher = method.matcher();
 
     let (output, inputs_record, frames, load_s) = match &cfg.inputs {
         MatchInputs::Traversals { reference, query } => {
             let r = load_traversal(reference, &pixel)?;
             let q = load_traversal(query, &pixel)?;
+            if let Some(f) = attach_positions(&method, &r, &q)? {
+                method = Validated::Fusion(Box::new(f), None);
+            }
             let load_s = t0.elapsed().as_secs_f64();
             let t = Instant::now();
-            let out = matcher.match_traversals(r.data.view(), q.data.view())?;
+            let out = method
+                .matcher()
+                .match_traversals(r.data.view(), q.data.view())?;
             (
                 (out, t.elapsed().as_secs_f64()),
                 json!({"reference": r.record, "query": q.record}),
@@ -342,6 +392,14 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
         }
     };
     let (output, match_s) = output;
+    let matcher = method.matcher();
+    let calibration = match &method {
+        Validated::Fusion(f, _) => f.calibration(),
+        _ => None,
+    };
+    if let Some(w) = calibration.and_then(|c| c.warning()) {
+        eprintln!("spl-match: warning: {w}");
+    }
 
     let t = Instant::now();
     std::fs::create_dir_all(&cfg.out).map_err(|e| spl_core::Error::io(&cfg.out, e))?;
@@ -365,6 +423,9 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
             "matches.csv": {"queries": n_q, "matched": matched, "score": confidence_meaning(&method)},
         },
         "timings_s": {"load": load_s, "match": match_s, "write": write_s},
+        "vision_calibration": calibration.map(|c| json!({
+            "calibrated_on_reference": c.calibrated, "used": c.used, "warning": c.warning(),
+        })),
         "threads": rayon::current_num_threads(),
         "command": cfg.command,
         "spl_baselines_version": env!("CARGO_PKG_VERSION"),
@@ -438,6 +499,9 @@ fn confidence_meaning(m: &Validated) -> &'static str {
         }
         Validated::Mcn(_) => {
             "Jaccard index of the winner cells of the query and its best reference (0…1)"
+        }
+        Validated::Fusion(..) => {
+            "posterior probability within ±confidence_radius places of the best match (0…1)"
         }
         _ => "the best score of the query's column",
     }

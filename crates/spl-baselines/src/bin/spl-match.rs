@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_baselines::run::{run, MatchInputs, MatrixKind, MethodSpec, RunConfig};
+use spl_baselines::FusionParams;
 use spl_baselines::{
     AbleDistance, AbleParams, DeltaParams, Difference, HmmParams, Metric, OprOutput, OprParams,
     PairwiseParams, PixelParams, SearchWindow, SeqSlamParams,
@@ -17,7 +18,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Match a query traversal against a reference traversal with a classical method
-/// (pairwise, SeqSLAM, Delta Descriptors, HMM, ABLE, OPR, ISM, MCN), writing the same outputs as
+/// (pairwise, SeqSLAM, Delta Descriptors, HMM, ABLE, OPR, ISM, MCN) or the fusion filter of vision
+/// and positions (beyond the paper), writing the same outputs as
 /// SPL localisation into --out:
 ///
 ///   scores.npy   [reference × query] float32, higher = better, NaN = query not scored
@@ -210,6 +212,63 @@ enum Method {
         /// Seed of the projection and of the network's random draws.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// Fusion filter (not in the paper): a bank of discrete Bayes filters over the reference
+    /// places that fuses the descriptors with the query's positions, each model with its own
+    /// vision sharpness (calibrated on the reference alone), position noise scale and speed,
+    /// weighted online by how well it predicts what it sees. No noise scale is given: the filter
+    /// finds out from the data how far to trust the positions. Causal: each match uses only the
+    /// frames up to it.
+    ///
+    /// With --reference-positions and --query-positions it reads positions (one x,y row per
+    /// frame, CSV or .npy, the same planar unit for both); without them, descriptors only; with
+    /// --no-vision, positions only. matches.csv: the posterior's arg-max and, as confidence, its
+    /// mass within ±--confidence-radius places. scores.npy: the posterior (each column sums to 1).
+    /// Descriptors only (no --matrix). The model and every default: rustdoc of
+    /// spl_baselines::fusion.
+    Fusion {
+        /// Reference positions, one x,y row per reference frame.
+        #[arg(long, requires = "query_positions")]
+        reference_positions: Option<PathBuf>,
+        /// Query positions, one x,y row per query frame (GPS, odometry; as imperfect as they are).
+        #[arg(long, requires = "reference_positions")]
+        query_positions: Option<PathBuf>,
+        /// Positions only: ignore the descriptors.
+        #[arg(long, requires = "query_positions")]
+        no_vision: bool,
+        /// Probability ρ that vision says nothing about a frame, in (0, 1).
+        #[arg(long, default_value_t = 0.5)]
+        vision_outlier: f64,
+        /// Factors of the reference-calibrated vision signal-to-noise μ_ref in the bank, each in (0, 1].
+        #[arg(long, value_delimiter = ',', default_value = "0.5,0.25,0.125")]
+        vision_factors: Vec<f64>,
+        /// The vision signal-to-noise μ_ref to use instead of calibrating it on the reference (whose
+        /// neighbouring frames must resemble each other for the calibration).
+        #[arg(long)]
+        vision_snr: Option<f64>,
+        /// Position noise scales of the bank in mean reference steps (the route's extent is added).
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.5,2,8,32")]
+        sigma_steps: Vec<f64>,
+        /// Probability ε that a position is an outlier, in (0, 1).
+        #[arg(long, default_value_t = 0.05)]
+        position_outlier: f64,
+        /// Query speeds of the bank, reference places per query frame.
+        #[arg(long, value_delimiter = ',', default_value = "0.5,1,2")]
+        speeds: Vec<f64>,
+        /// Prior weight of each speed (one per speed).
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.8,0.1")]
+        speed_prior: Vec<f64>,
+        /// Probability per frame of a jump to anywhere (recovery from a lost track), in [0, 1).
+        #[arg(long, default_value_t = 1e-3)]
+        jump: f64,
+        /// Forgetting λ of the model weights, in (0, 1]; 1 = plain Bayesian model averaging.
+        #[arg(long, default_value_t = 0.99)]
+        forget: f64,
+        /// Half-width of the window whose posterior mass is the confidence.
+        #[arg(long, default_value_t = 2)]
+        confidence_radius: usize,
         #[command(flatten)]
         common: Common,
     },
@@ -437,6 +496,39 @@ fn real_main() -> Result<()> {
                     .ties(ties)
                     .seed(seed),
             ),
+            common,
+        ),
+        Method::Fusion {
+            reference_positions,
+            query_positions,
+            no_vision,
+            vision_outlier,
+            vision_factors,
+            vision_snr,
+            sigma_steps,
+            position_outlier,
+            speeds,
+            speed_prior,
+            jump,
+            forget,
+            confidence_radius,
+            common,
+        } => (
+            MethodSpec::Fusion {
+                params: FusionParams::new()
+                    .vision(!no_vision)
+                    .vision_outlier(vision_outlier)
+                    .vision_factors(vision_factors)
+                    .vision_snr(vision_snr)
+                    .sigma_steps(sigma_steps)
+                    .position_outlier(position_outlier)
+                    .speeds(speeds)
+                    .speed_prior(speed_prior)
+                    .jump(jump)
+                    .forget(forget)
+                    .confidence_radius(confidence_radius),
+                positions: reference_positions.zip(query_positions),
+            },
             common,
         ),
     };

@@ -413,3 +413,206 @@ fn run_json_carries_the_run_record() {
     assert_eq!(run["threads"], 1);
     assert_eq!(run["command"][1], "seqslam");
 }
+
+/// The fusion filter through the binary: descriptors only, with positions
+/// (a query whose positions are offset by 5 places: the filter still finds
+/// the places, from the descriptors and the positions' changes), and its
+/// input errors, each naming the file or value.
+#[test]
+fn fusion_reads_positions_and_names_bad_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    // A route: neighbouring frames look alike (each dimension a slow wave),
+    // which is what the filter calibrates its vision on.
+    let wave = |t: usize, k: usize| {
+        let w = 0.2 + 0.5 * (mix(k as u64) >> 11) as f64 / (1u64 << 53) as f64;
+        (w * t as f64 + k as f64).sin() as f32
+    };
+    let reference = Array2::from_shape_fn((40, 16), |(t, k)| wave(t, k));
+    let query = Array2::from_shape_fn((40, 16), |(t, k)| {
+        wave(t, k) + 0.3 * ((mix((t * 16 + k + 999) as u64) >> 56) as f32 / 255.0 - 0.5)
+    });
+    let (r, q) = (dir.path().join("ref.npy"), dir.path().join("query.npy"));
+    spl_core::npy::write_f32(&r, &reference).unwrap();
+    spl_core::npy::write_f32(&q, &query).unwrap();
+    let (r, q) = (r.display().to_string(), q.display().to_string());
+    let line = |offset: f64| -> String {
+        (0..40)
+            .map(|t| format!("{},0\n", t as f64 + offset))
+            .collect()
+    };
+    let rp = dir.path().join("ref.csv");
+    let qp = dir.path().join("query.csv");
+    std::fs::write(&rp, line(0.0)).unwrap();
+    std::fs::write(&qp, line(5.0)).unwrap();
+    let (rp, qp) = (rp.to_str().unwrap(), qp.to_str().unwrap());
+    let hits = |out: &Path| {
+        let m = Matches::read_csv(&out.join("matches.csv")).unwrap();
+        (10..40)
+            .filter(|&j| m.best[j].is_some_and(|b| b.reference.abs_diff(j) <= 1))
+            .count()
+    };
+    let run_json = |out: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap()
+    };
+    let vision = dir.path().join("vision");
+    let o = spl_match(&[
+        "fusion",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--out",
+        vision.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        hits(&vision) >= 25,
+        "descriptors only: {} of 30",
+        hits(&vision)
+    );
+    assert_eq!(run_json(&vision)["method"], "fusion-descriptors-only");
+    let s = ScoreMatrix::read_npy(&vision.join("scores.npy")).unwrap();
+    let total: f32 = s.scores.column(20).sum();
+    assert!(
+        (total - 1.0).abs() < 1e-4,
+        "a posterior column sums to {total}"
+    );
+
+    let fused = dir.path().join("fused");
+    let o = spl_match(&[
+        "fusion",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--reference-positions",
+        rp,
+        "--query-positions",
+        qp,
+        "--out",
+        fused.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(hits(&fused) >= 25, "fused: {} of 30", hits(&fused));
+    assert_eq!(run_json(&fused)["method"], "fusion");
+    assert_eq!(run_json(&fused)["params"]["positions"], true);
+    let alone = dir.path().join("alone");
+    let o = spl_match(&[
+        "fusion",
+        "--no-vision",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--reference-positions",
+        rp,
+        "--query-positions",
+        qp,
+        "--out",
+        alone.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        hits(&alone) <= 3,
+        "positions alone follow the offset: {} of 30",
+        hits(&alone)
+    );
+
+    // A positions file with a row too few, named; nothing written.
+    let short = dir.path().join("short.csv");
+    std::fs::write(&short, &line(0.0)[..line(0.0).rfind("39,0").unwrap()]).unwrap();
+    let bad = dir.path().join("bad");
+    let o = spl_match(&[
+        "fusion",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--reference-positions",
+        short.to_str().unwrap(),
+        "--query-positions",
+        qp,
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("short.csv") && stderr(&o).contains("39 rows"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!bad.join("scores.npy").exists());
+    let o = spl_match(&[
+        "fusion",
+        "--speeds",
+        "1,2",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(
+        stderr(&o).contains("speed_prior") && stderr(&o).contains("2 speeds"),
+        "{}",
+        stderr(&o)
+    );
+    let o = spl_match(&[
+        "fusion",
+        "--no-vision",
+        "--reference",
+        &r,
+        "--query",
+        &q,
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--query-positions"),
+        "{}",
+        stderr(&o)
+    );
+    // Frames that do not resemble their neighbours: the calibration fails,
+    // the fallback is used and said, on the terminal and in run.json.
+    std::fs::create_dir_all(dir.path().join("hashed")).unwrap();
+    let (hashed, _) = fixture(&dir.path().join("hashed"));
+    let fallback = dir.path().join("fallback");
+    let o = spl_match(&[
+        "fusion",
+        "--reference",
+        &hashed,
+        "--query",
+        &hashed,
+        "--out",
+        fallback.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        o.status.success() && stderr(&o).contains("warning") && stderr(&o).contains("--vision-snr"),
+        "{}",
+        stderr(&o)
+    );
+    let cal = &run_json(&fallback)["vision_calibration"];
+    assert_eq!(cal["used"], 2.0, "{cal}");
+    assert!(
+        cal["calibrated_on_reference"].as_f64().unwrap() < 0.5,
+        "{cal}"
+    );
+    let o = spl_match(&[
+        "fusion",
+        "--vision-snr",
+        "3",
+        "--reference",
+        &hashed,
+        "--query",
+        &hashed,
+        "--out",
+        bad.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
