@@ -908,7 +908,9 @@ fn spl_run_on_two_image_folders_writes_its_report() {
             "ABLE",
             "OPR",
             "ISM",
-            "MCN"
+            "MCN",
+            // No positions were given: the fusion filter on descriptors alone.
+            "Fusion-descriptors-only"
         ]
     );
     // The table is what spl-eval measured, one decimal in percent.
@@ -1036,7 +1038,7 @@ fn spl_run_on_two_image_folders_writes_its_report() {
     eprintln!("second spl run: {:.1} s", t1.elapsed().as_secs_f64());
     let second = std::fs::read_to_string(out.join("second/REPORT.md")).unwrap();
     let statuses = stage_statuses(&second);
-    assert_eq!(statuses.len(), 14, "{statuses:?}");
+    assert_eq!(statuses.len(), 15, "{statuses:?}");
     assert!(statuses.values().all(|s| s == "cached"), "{statuses:?}");
     assert_eq!(table(&second, "## Results"), Some(rows));
 }

@@ -106,7 +106,7 @@ impl Planner<'_> {
     ) -> Stage {
         let st = self.cache.stage(
             name,
-            json!({"tool": self.tools.matcher, "method": args.method(), "args": args.to_args(), "inputs": upstream}),
+            json!({"tool": self.tools.matcher, "method": args.method(), "args": args.key_args(), "inputs": upstream}),
         );
         let action = Action::Match {
             args,

@@ -156,12 +156,17 @@ pub struct Base {
     pub query: Output,
     /// Query positions and their sha256.
     pub positions: (PathBuf, String),
+    /// Reference positions and their sha256 (for the methods that read positions).
+    pub reference_positions: (PathBuf, String),
     /// Learned models.
     pub learned: Vec<Learned>,
     /// Classical methods' unperturbed stages (for noise and drift).
     pub classical_fixed: Vec<MethodRef>,
     /// Classical methods to re-run on resampled queries.
     pub classical_speed: Vec<Classical>,
+    /// Methods that read positions (the fusion filter), re-run at every
+    /// level with the level's descriptors and positions.
+    pub fusion: Vec<Classical>,
     /// `spl-eval evaluate` options of the experiment (ground truth, names).
     pub eval_args: EvalArgs,
     /// Sweeps.
@@ -183,6 +188,46 @@ pub struct Sweep {
     pub classical: Vec<String>,
     /// The learned models: label and kind.
     pub learned: Vec<(String, MethodKind)>,
+    /// Labels of the methods that read positions besides the learned ones
+    /// (the fusion filter).
+    pub fusion: Vec<String>,
+}
+
+/// The `spl-match` stage of method `c` (with `args`) on the perturbed query
+/// `pst` of level `tag`, and its method; `extra`: one more input of its key
+/// (the reference positions' sha256 for a method that reads them).
+fn match_on_level(
+    cache: &StageCache,
+    tools: &ToolHashes,
+    tag: &str,
+    pst: &Stage,
+    c: &Classical,
+    args: MatchArgs,
+    extra: Option<&str>,
+) -> (Planned, MethodRef) {
+    let mut inputs = vec![json!(c.reference.key), json!(pst.key)];
+    inputs.extend(extra.map(|e| json!(e)));
+    let st = cache.stage(
+        &format!("match-{tag}-{}", c.label.to_lowercase()),
+        json!({"tool": tools.matcher, "method": args.method(), "args": args.key_args(), "inputs": inputs}),
+    );
+    let method = MethodRef {
+        label: c.label.clone(),
+        dir: st.dir.clone(),
+        description: c.description.clone(),
+        kind: MethodKind::Classical(args.method()),
+    };
+    let planned = Planned {
+        stage: st,
+        action: Action::Match {
+            args,
+            reference: c.reference.file.clone(),
+            query: pst.path("descriptors.npy"),
+        },
+        phase: Phase::Localisation,
+        cost: 2.0,
+    };
+    (planned, method)
 }
 
 /// Plans every stage of the sweeps of `base`; returns the stages and the sweeps.
@@ -252,32 +297,23 @@ pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned
                     kind: m.kind,
                 });
             }
+            for c in &base.fusion {
+                let args = MatchArgs::Fusion {
+                    positions: Some((
+                        base.reference_positions.0.clone(),
+                        pst.path("positions.csv"),
+                    )),
+                };
+                let extra = Some(base.reference_positions.1.as_str());
+                let (p, m) = match_on_level(cache, tools, &tag, &pst, c, args, extra);
+                push(&mut stages, p);
+                methods.push(m);
+            }
             if kind.resamples {
                 for c in &base.classical_speed {
-                    let st = cache.stage(
-                        &format!("match-{tag}-{}", c.label.to_lowercase()),
-                        json!({"tool": tools.matcher, "method": c.args.method(), "args": c.args.to_args(),
-                               "inputs": [c.reference.key, pst.key]}),
-                    );
-                    push(
-                        &mut stages,
-                        Planned {
-                            stage: st.clone(),
-                            action: Action::Match {
-                                args: c.args.clone(),
-                                reference: c.reference.file.clone(),
-                                query: pst.path("descriptors.npy"),
-                            },
-                            phase: Phase::Localisation,
-                            cost: 2.0,
-                        },
-                    );
-                    methods.push(MethodRef {
-                        label: c.label.clone(),
-                        dir: st.dir.clone(),
-                        description: c.description.clone(),
-                        kind: MethodKind::Classical(c.args.method()),
-                    });
+                    let (p, m) = match_on_level(cache, tools, &tag, &pst, c, c.args.clone(), None);
+                    push(&mut stages, p);
+                    methods.push(m);
                 }
             } else {
                 methods.extend(base.classical_fixed.iter().cloned());
@@ -347,6 +383,7 @@ pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned
                 .iter()
                 .map(|m| (m.label.clone(), m.kind))
                 .collect(),
+            fusion: base.fusion.iter().map(|c| c.label.clone()).collect(),
         });
     }
     (stages, sweeps)
@@ -367,6 +404,7 @@ mod tests {
             title: "X".into(),
             query: output("q.npy", "qkey"),
             positions: ("q.csv".into(), "qsha".into()),
+            reference_positions: ("r.csv".into(), "rsha".into()),
             learned: vec![Learned {
                 label: "SPL".into(),
                 train,
@@ -388,6 +426,12 @@ mod tests {
                 args: MatchArgs::Delta { l: 16 },
                 reference: output("r.npy", "rkey"),
                 description: "dd".into(),
+            }],
+            fusion: vec![Classical {
+                label: "Fusion".into(),
+                args: MatchArgs::Fusion { positions: None },
+                reference: output("r.npy", "rkey"),
+                description: "fusion".into(),
             }],
             eval_args: EvalArgs {
                 ground_truth: crate::tools::GroundTruth::Frames(2),
@@ -442,8 +486,22 @@ mod tests {
         assert_eq!(count("eval-"), levels - 1);
         assert_eq!(count("perturb-x-unperturbed"), 1);
         assert_eq!(sweeps[0].points[0].1.key, sweeps[1].points[0].1.key);
-        // Only the speed sweep (5 levels) re-runs the classical method.
-        assert_eq!(count("match-"), 5);
+        // Only the speed sweep (5 levels) re-runs the classical method; the
+        // fusion filter runs at every level, with that level's positions.
+        assert_eq!(count("match-") - count_fusion(&stages), 5);
+        assert_eq!(count_fusion(&stages), levels - 1);
+        for p in &stages {
+            if let Action::Match {
+                args: MatchArgs::Fusion { positions },
+                query,
+                ..
+            } = &p.action
+            {
+                let (r, q) = positions.as_ref().expect("the sweep gives positions");
+                assert_eq!(r, std::path::Path::new("r.csv"));
+                assert_eq!(q.parent(), query.parent(), "{q:?} beside {query:?}");
+            }
+        }
         assert_eq!(sweeps.len(), 3);
         for p in &stages {
             if let Action::Evaluate { methods, args } = &p.action {
@@ -473,6 +531,21 @@ mod tests {
         keys.sort();
         keys.dedup();
         assert_eq!(keys.len(), stages.len());
+    }
+
+    fn count_fusion(stages: &[Planned]) -> usize {
+        stages
+            .iter()
+            .filter(|p| {
+                matches!(
+                    &p.action,
+                    Action::Match {
+                        args: MatchArgs::Fusion { .. },
+                        ..
+                    }
+                )
+            })
+            .count()
     }
 
     #[test]

@@ -249,6 +249,11 @@ pub enum MatchArgs {
     Ism,
     /// MCN (sLSBH codes into a minicolumn network), its defaults.
     Mcn,
+    /// The fusion filter, its defaults; `positions`: the reference's and
+    /// the query's positions files (none: descriptors only).
+    Fusion {
+        positions: Option<(PathBuf, PathBuf)>,
+    },
 }
 
 impl MatchArgs {
@@ -263,6 +268,20 @@ impl MatchArgs {
             MatchArgs::Opr => "opr",
             MatchArgs::Ism => "ism",
             MatchArgs::Mcn => "mcn",
+            MatchArgs::Fusion { .. } => "fusion",
+        }
+    }
+
+    /// The options as a stage key holds them: [`MatchArgs::to_args`]
+    /// without file paths (a stage whose inputs are files puts their
+    /// contents' hashes or stage keys beside these).
+    pub fn key_args(&self) -> Vec<String> {
+        match self {
+            MatchArgs::Fusion { positions } => match positions {
+                Some(_) => vec!["--reference-positions".into(), "--query-positions".into()],
+                None => Vec::new(),
+            },
+            _ => self.to_args(),
         }
     }
 
@@ -299,6 +318,15 @@ impl MatchArgs {
             }
             MatchArgs::Able { length } => opt("--length", length.to_string()),
             MatchArgs::Opr | MatchArgs::Ism | MatchArgs::Mcn => Vec::new(),
+            MatchArgs::Fusion { positions } => match positions {
+                Some((r, q)) => vec![
+                    "--reference-positions".into(),
+                    r.display().to_string(),
+                    "--query-positions".into(),
+                    q.display().to_string(),
+                ],
+                None => Vec::new(),
+            },
         }
     }
 }

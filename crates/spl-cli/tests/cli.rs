@@ -191,15 +191,27 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
     ] {
         assert!(out.contains(stage), "no {stage} in\n{out}");
     }
-    // Noise leaves the descriptors alone: the classical methods are not re-run for it.
+    // Noise leaves the descriptors alone: the classical methods are not
+    // re-run for it; the fusion filter, which reads positions, is (issue 17).
+    let noise_matches: Vec<&str> = out
+        .lines()
+        .filter(|l| l.contains("match-nordland-summer-winter-noise-"))
+        .collect();
+    assert_eq!(noise_matches.len(), 4, "{out}");
     assert!(
-        !out.contains("match-nordland-summer-winter-noise-"),
+        noise_matches.iter().all(|l| l.contains("-fusion ")),
+        "{noise_matches:?}"
+    );
+    // The variant differs in the query's positions only: of the classical
+    // methods only the fusion filter runs (it reads positions), no
+    // descriptors-only model and no training of its own.
+    assert!(
+        out.contains("match-nordland-summer-winter-own-gps-fusion "),
         "{out}"
     );
-    // The variant differs in the query's positions only: no classical
-    // method, no descriptors-only model and no training of its own.
     for absent in [
-        "match-nordland-summer-winter-own-gps-",
+        "match-nordland-summer-winter-own-gps-pairwise",
+        "match-nordland-summer-winter-own-gps-fusion-descriptors-only",
         "localize-nordland-summer-winter-own-gps-spl-descriptors-only",
         "train-nordland-winter",
     ] {
@@ -355,12 +367,12 @@ fn dry_run_plans_the_datasets_beyond_the_mirror_when_present() {
         assert!(stdout.contains(stage), "no {stage} in\n{stdout}");
     }
     for line in [
-        "experiment gp-dl-nr: Gardens Point D-L→N-R — 13 methods, ground truth ±3 frames",
-        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 13 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 13 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 13 methods, ground truth ±3 frames",
-        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 13 methods, ground truth within 20 m (positions)",
-        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 13 methods, ground truth within 20 m (positions)",
+        "experiment gp-dl-nr: Gardens Point D-L→N-R — 15 methods, ground truth ±3 frames",
+        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 15 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 15 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 15 methods, ground truth ±3 frames",
+        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 15 methods, ground truth within 20 m (positions)",
+        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 15 methods, ground truth within 20 m (positions)",
     ] {
         assert!(stdout.contains(line), "no `{line}` in\n{stdout}");
     }
@@ -618,7 +630,7 @@ fn spl_run_plans_what_the_inputs_allow() {
     }
     assert!(!out.contains("train-route-reference-spl "), "{out}");
     assert!(
-        out.contains("experiment route: ref → qry — 10 methods, ground truth ±2 frames"),
+        out.contains("experiment route: ref → qry — 11 methods, ground truth ±2 frames"),
         "{out}"
     );
     assert!(
@@ -649,8 +661,10 @@ fn spl_run_plans_what_the_inputs_allow() {
             "{label}: {out}"
         );
     }
+    // With positions on both sides the fusion filter reads them too.
     assert!(
-        out.contains("13 methods, ground truth within 5 m (positions)"),
+        out.contains("15 methods, ground truth within 5 m (positions)")
+            && out.contains("match-route-fusion "),
         "{out}"
     );
 

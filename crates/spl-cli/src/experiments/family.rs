@@ -90,6 +90,37 @@ pub(crate) struct Classical {
     /// Its options on a resampled query, which has descriptors but no image
     /// folder (for a method on images that is in the sweeps).
     pub on_resampled: Option<MatchArgs>,
+    /// It reads the traversals' positions (the fusion filter): it runs on
+    /// the pairs whose traversals both have positions (the positions
+    /// variants included), with their positions files, and in every level
+    /// of the sweeps with the level's positions.
+    pub reads_positions: bool,
+}
+
+/// The fusion filter's two rows (issue 17; not in the paper): with the
+/// traversals' positions, and on descriptors alone.
+pub(crate) fn fusion_methods(front: &str) -> Vec<Classical> {
+    let fused = "fusion filter (not in the paper): a bank of discrete Bayes filters over the reference places, vision calibrated on the reference alone, position noise, odometry and speed found online";
+    vec![
+        Classical {
+            label: "Fusion",
+            args: MatchArgs::Fusion { positions: None },
+            on: MatchOn::Descriptors,
+            description: format!("{fused}; {front} and the query's positions"),
+            in_sweeps: false,
+            on_resampled: None,
+            reads_positions: true,
+        },
+        Classical {
+            label: "Fusion-descriptors-only",
+            args: MatchArgs::Fusion { positions: None },
+            on: MatchOn::Descriptors,
+            description: format!("{fused}; {front} only"),
+            in_sweeps: true,
+            on_resampled: None,
+            reads_positions: false,
+        },
+    ]
 }
 
 /// The classical methods on the CNN descriptors (Table IV's, and SeqSLAM on
@@ -103,6 +134,7 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
         description,
         in_sweeps,
         on_resampled: None,
+        reads_positions: false,
     };
     use MatchOn::{Descriptors, Images};
     vec![
@@ -116,6 +148,9 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
         c("ISM", MatchArgs::Ism, Descriptors, "ISM shortest path through the data-association graph, cost 1/cosine, fan-out 5, non-matching cost 6 (its authors' demo)".into(), false),
         c("MCN", MatchArgs::Mcn, Descriptors, "MCN: sLSBH codes (4,096 projections, s 0.25) into a minicolumn network learnt on the reference, Jaccard of winner cells; defaults of the RA-L model's port".into(), false),
     ]
+    .into_iter()
+    .chain(fusion_methods("the CNN descriptors"))
+    .collect()
 }
 
 /// Where a family's descriptors come from.
@@ -403,8 +438,13 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
                 kind: m.kind(),
             });
         }
-        for c in f.classical.iter().filter(|_| !pair.positions_variant) {
-            let (upstream, inputs) = match c.on {
+        let mut classical = Vec::new();
+        for c in f
+            .classical
+            .iter()
+            .filter(|c| !pair.positions_variant || c.reads_positions)
+        {
+            let (mut upstream, inputs) = match c.on {
                 MatchOn::Images => (
                     json!([rin.images_sha, qin.images_sha]),
                     (rin.image_dir.clone(), qin.image_dir.clone()),
@@ -417,15 +457,31 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
                     (json!([rd.key, qd.key]), (rd.file.clone(), qd.file.clone()))
                 }
             };
+            let mut args = c.args.clone();
+            if c.reads_positions {
+                // Both traversals need positions; without them the row is left out.
+                let (Ok(rp), Ok(qp)) = (
+                    rin.positions_file("the fusion filter"),
+                    qin.positions_file("the fusion filter"),
+                ) else {
+                    continue;
+                };
+                args = MatchArgs::Fusion {
+                    positions: Some((rp.path.clone(), qp.path.clone())),
+                };
+                upstream = json!({"descriptors": upstream, "positions": [rp.sha, qp.sha]});
+            }
             let name = format!("match-{id}-{}", c.label.to_lowercase());
             let cost = f.costs.classical * scale;
-            let st = p.classical(&name, c.args.clone(), upstream, inputs, cost);
-            methods.push(MethodRef {
+            let st = p.classical(&name, args.clone(), upstream, inputs, cost);
+            let m = MethodRef {
                 label: c.label.into(),
                 dir: st.dir.clone(),
                 description: c.description.clone(),
-                kind: MethodKind::Classical(c.args.method()),
-            });
+                kind: MethodKind::Classical(args.method()),
+            };
+            methods.push(m.clone());
+            classical.push((c, m));
         }
         let ground_truth = match &f.truth {
             Truth::Metres(metres) => GroundTruth::Metres {
@@ -454,7 +510,6 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
             f.costs.evaluate * scale,
         );
         if let Some(hook) = pair.hook {
-            let n = f.models.len();
             hook(
                 p,
                 &Pairing {
@@ -462,7 +517,7 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
                     reference: (rd, rin),
                     query: (qd, qin),
                     methods: &methods,
-                    classical: f.classical.iter().zip(&methods[n..]).collect(),
+                    classical: classical.iter().map(|(c, m)| (*c, m)).collect(),
                     eval: &eval_args,
                     models: &models,
                 },
@@ -495,14 +550,23 @@ pub(crate) fn plan_sweeps(
     kinds: Vec<crate::sweep::Kind>,
 ) -> Result<()> {
     let positions = c.query.1.positions_file("the query-perturbation sweeps")?;
+    let reference_positions = c
+        .reference
+        .1
+        .positions_file("the query-perturbation sweeps")?;
     let base = crate::sweep::Base {
         id: c.pair.id.clone(),
         title,
         query: c.query.0.clone(),
         positions: (positions.path.clone(), positions.sha.clone()),
+        reference_positions: (
+            reference_positions.path.clone(),
+            reference_positions.sha.clone(),
+        ),
         learned,
         classical_fixed: sweep_fixed(c),
         classical_speed: sweep_resampled(c),
+        fusion: sweep_fusion(c),
         eval_args: c.eval.clone(),
         kinds,
     };
@@ -512,12 +576,27 @@ pub(crate) fn plan_sweeps(
     Ok(())
 }
 
+/// The methods that read positions, re-run at every level of the sweeps
+/// with the level's positions (the sweep fills them in).
+fn sweep_fusion(c: &Pairing) -> Vec<crate::sweep::Classical> {
+    c.classical
+        .iter()
+        .filter(|(spec, _)| spec.reads_positions)
+        .map(|(spec, _)| crate::sweep::Classical {
+            label: spec.label.into(),
+            args: spec.args.clone(),
+            reference: c.reference.0.clone(),
+            description: format!("{}, with the level's positions", spec.description),
+        })
+        .collect()
+}
+
 /// The experiment's classical methods that stand for every level of the
 /// sweeps that leave the descriptors alone (noise, drift).
 fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
     c.classical
         .iter()
-        .filter(|(spec, _)| spec.in_sweeps)
+        .filter(|(spec, _)| spec.in_sweeps && !spec.reads_positions)
         .map(|(_, m)| (*m).clone())
         .collect()
 }
@@ -527,7 +606,7 @@ fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
 fn sweep_resampled(c: &Pairing) -> Vec<crate::sweep::Classical> {
     c.classical
         .iter()
-        .filter(|(spec, _)| spec.in_sweeps)
+        .filter(|(spec, _)| spec.in_sweeps && !spec.reads_positions)
         .map(|(spec, _)| crate::sweep::Classical {
             label: spec.label.into(),
             args: match spec.on {

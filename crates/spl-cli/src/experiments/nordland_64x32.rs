@@ -69,6 +69,7 @@ fn classical(tw: usize) -> Vec<Classical> {
         description,
         in_sweeps,
         on_resampled,
+        reads_positions: false,
     };
     use MatchOn::{Descriptors, Images};
     vec![
@@ -85,6 +86,9 @@ fn classical(tw: usize) -> Vec<Classical> {
         c("DD", MatchArgs::Delta { l: 16 }, Descriptors, "Delta Descriptors on pixel descriptors, L 16".into(), true, None),
         c("HMM-SAD-pixels", MatchArgs::Hmm { difference: None, length: tw }, Images, format!("HMM/Viterbi on the SAD pixel difference matrix, length {tw}"), false, None),
     ]
+    .into_iter()
+    .chain(super::family::fusion_methods("the pixel descriptors"))
+    .collect()
 }
 
 /// The variant pair's id: the query gets winter's own GPS log.

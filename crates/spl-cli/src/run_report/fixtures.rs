@@ -79,6 +79,7 @@ pub(super) fn sweep(learned: &[(&str, MethodKind)]) -> Sweep {
         points: Vec::new(),
         classical: Vec::new(),
         learned: learned.iter().map(|(l, k)| (l.to_string(), *k)).collect(),
+        fusion: Vec::new(),
     }
 }
 

@@ -77,9 +77,70 @@ fn sweep(o: &mut String, sw: &Sweep, run_dir: &Path, failed: &mut Vec<Failure>) 
             );
         }
     }
+    for fused in labels.iter().filter(|l| sw.fusion.contains(l)) {
+        for &t in &TOLERANCES {
+            let _ = writeln!(
+                o,
+                "- **{fused}**, ±{t} frames: {}.",
+                fusion_verdict(sw, &reports, fused, t)
+            );
+        }
+    }
     let _ = writeln!(o);
     for &t in &TOLERANCES {
         figure(o, sw, &reports, &labels, t, run_dir, failed);
+    }
+}
+
+/// Issue 17's test of the fusion filter `fused` at ±`t` frames: at every
+/// level at least max(SPL, best classical method) − 1 point, and at the
+/// unperturbed level at least SPL. The levels where it falls short, with
+/// the numbers, or that it never does.
+fn fusion_verdict(sw: &Sweep, reports: &[(f64, Option<Report>)], fused: &str, t: usize) -> String {
+    let mut short = Vec::new();
+    for (level, r) in reports {
+        let Some(r) = r else { continue };
+        let Some(v) = auc_at(r, fused, t) else {
+            continue;
+        };
+        let spl = sw
+            .learned
+            .iter()
+            .filter(|(l, k)| k.is_spl() && l == "SPL")
+            .find_map(|(l, _)| auc_at(r, l, t));
+        let classical = sw
+            .classical
+            .iter()
+            .filter_map(|c| auc_at(r, c, t).map(|v| (v, c.as_str())))
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        let (target, what) = match (spl, classical) {
+            (Some(s), Some((c, _))) if s >= c => (s, "SPL".to_string()),
+            (_, Some((c, name))) => (c, name.to_string()),
+            (Some(s), None) => (s, "SPL".to_string()),
+            (None, None) => continue,
+        };
+        let unperturbed = sw.kind.is_identity(*level);
+        let need = if unperturbed {
+            spl.map_or(target - 0.01, |s| s.max(target - 0.01))
+        } else {
+            target - 0.01
+        };
+        if v < need {
+            short.push(format!(
+                "{} = {level}: {} against {what} {}",
+                sw.kind.key,
+                pct_or_dash(Some(v)),
+                pct_or_dash(Some(target))
+            ));
+        }
+    }
+    if short.is_empty() {
+        "within 1 point of the better of SPL and the best classical method (and at least SPL unperturbed) at every level".into()
+    } else {
+        format!(
+            "below the better of SPL and the best classical method by more than 1 point at {}",
+            short.join("; ")
+        )
     }
 }
 
