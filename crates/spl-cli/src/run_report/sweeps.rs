@@ -231,6 +231,91 @@ fn figure(
 mod tests {
     use super::*;
 
+    use crate::graph::MethodKind;
+    use crate::tools::{Arch, LearnedInputs};
+    use ndarray::Array2;
+
+    /// An evaluation on 20 aligned places, ±2 frames: each method right on
+    /// its first `right` queries (the rest 10 places off), confidence
+    /// growing with the query.
+    fn report(methods: &[(&str, usize)]) -> Report {
+        let gt =
+            spl_eval::GroundTruth::frames(20, 20, 2, spl_eval::QueryToReference::Identity).unwrap();
+        let inputs: Vec<spl_eval::MethodInput> = methods
+            .iter()
+            .map(|&(label, right)| {
+                let best = |q: usize| if q < right { q } else { (q + 10) % 20 };
+                let s = Array2::from_shape_fn((20, 20), |(r, q)| {
+                    if r == best(q) {
+                        1.0 + q as f32
+                    } else {
+                        0.0
+                    }
+                });
+                spl_eval::MethodInput::new(label, Some(spl_core::ScoreMatrix::new(s)), None)
+                    .unwrap()
+            })
+            .collect();
+        let settings = spl_eval::EvalSettings::paper(&gt);
+        let evaluation =
+            spl_eval::evaluate(&inputs, &gt, &spl_eval::QuerySelection::All, &settings).unwrap();
+        Report {
+            provenance: spl_eval::Provenance::new(Vec::new(), Vec::new(), Default::default()),
+            evaluation,
+        }
+    }
+
+    /// Issue 17's test: within 1 point of max(SPL, best classical) at every
+    /// level, and at least SPL where the query is not perturbed.
+    #[test]
+    fn the_fusion_verdict_names_the_levels_it_falls_short_at() {
+        let spl = MethodKind::Learned {
+            arch: Arch::Spl,
+            inputs: LearnedInputs::Both,
+            augmented: false,
+        };
+        let mut sw = super::super::fixtures::sweep(&[("SPL", spl)]);
+        sw.classical = vec!["ABLE".into()];
+        sw.fusion = vec!["Fusion".into()];
+        // Noise 0: SPL all right, Fusion one query short (below SPL, though
+        // within a point of nothing else). Noise 5: SPL collapses, ABLE
+        // half right, Fusion 9 of 20 (below ABLE by more than a point).
+        // Noise 10: Fusion above both.
+        let reports = vec![
+            (
+                0.0,
+                Some(report(&[("SPL", 20), ("ABLE", 10), ("Fusion", 19)])),
+            ),
+            (
+                5.0,
+                Some(report(&[("SPL", 2), ("ABLE", 10), ("Fusion", 9)])),
+            ),
+            (
+                10.0,
+                Some(report(&[("SPL", 1), ("ABLE", 10), ("Fusion", 18)])),
+            ),
+        ];
+        let v = fusion_verdict(&sw, &reports, "Fusion", 2);
+        assert!(v.contains("noise = 0:") && v.contains("against SPL"), "{v}");
+        assert!(
+            v.contains("noise = 5:") && v.contains("against ABLE"),
+            "{v}"
+        );
+        assert!(!v.contains("noise = 10"), "{v}");
+        let good = vec![
+            (
+                0.0,
+                Some(report(&[("SPL", 20), ("ABLE", 10), ("Fusion", 20)])),
+            ),
+            (
+                5.0,
+                Some(report(&[("SPL", 2), ("ABLE", 10), ("Fusion", 10)])),
+            ),
+        ];
+        let v = fusion_verdict(&sw, &good, "Fusion", 2);
+        assert!(v.starts_with("within 1 point"), "{v}");
+    }
+
     #[test]
     fn no_sweep_writes_nothing() {
         let mut o = String::new();
