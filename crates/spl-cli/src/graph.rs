@@ -83,7 +83,8 @@ pub enum Action {
         args: EvalArgs,
     },
     /// Table VI timing on a real pair: SPL on its descriptors, SeqSLAM on
-    /// the image folders, Delta Descriptors on the descriptors.
+    /// the image folders, Delta Descriptors and the fusion filter on the
+    /// descriptors.
     Timing(Box<TimingInputs>),
     /// Table VI timing on a synthetic route (`--full`).
     TimingSynthetic { frames: usize, dim: usize },
@@ -96,6 +97,8 @@ pub struct TimingInputs {
     pub model: PathBuf,
     pub query_descriptors: PathBuf,
     pub query_positions: PathBuf,
+    /// The reference's positions (the fusion filter's row; none: no row).
+    pub reference_positions: Option<PathBuf>,
     pub reference_descriptors: PathBuf,
     pub reference_images: PathBuf,
     pub query_images: PathBuf,

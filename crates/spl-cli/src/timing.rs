@@ -1,6 +1,7 @@
-//! Table VI: deployment time of SPL, SeqSLAM and Delta Descriptors, each
-//! run alone with every core, on a real pair and (`--full`) on a synthetic
-//! 35,768-frame route.
+//! Table VI: deployment time of SPL, SeqSLAM and Delta Descriptors (and,
+//! on a real pair with positions, the fusion filter), each run alone with
+//! every core, on a real pair and (`--full`) on a synthetic 35,768-frame
+//! route.
 
 use crate::graph::TimingInputs;
 use crate::settings::Settings;
@@ -75,6 +76,17 @@ pub(crate) fn real(cache: &StageCache, s: &Settings, dir: &Path, t: &TimingInput
         resize: None,
         ds: Some(s.tw),
     };
+    let fusion = t.reference_positions.as_ref().map(|rp| {
+        (
+            "Fusion",
+            MatchArgs::Fusion {
+                positions: Some((rp.clone(), t.query_positions.clone())),
+            },
+            &t.reference_descriptors,
+            &t.query_descriptors,
+            "fusion filter over every query frame in order, as it streams: similarities + the bank of 81 models (descriptor load excluded)",
+        )
+    });
     for (label, args, r, q, what) in [
         (
             "SeqSLAM",
@@ -90,14 +102,18 @@ pub(crate) fn real(cache: &StageCache, s: &Settings, dir: &Path, t: &TimingInput
             &t.query_descriptors,
             "delta transform + cosine matching (descriptor load excluded)",
         ),
-    ] {
+    ]
+    .into_iter()
+    .chain(fusion)
+    {
         let out = dir.join(args.method());
         let mut c = match_cmd(cache, &args, (r, q), &out, &threads)?;
         let log = dir.join(format!("{}.log", args.method()));
         let (wall, v) = timed(&mut c, &out, &log)?;
+        let seconds = match_seconds(&v);
         rows.push(json!({"method": label, "device": "cpu", "frames": frames,
-            "seconds": match_seconds(&v), "load_s": v["timings_s"]["load"], "process_wall_s": wall,
-            "what": what}));
+            "seconds": seconds, "ms_per_frame": 1e3 * seconds / frames.max(1) as f64,
+            "load_s": v["timings_s"]["load"], "process_wall_s": wall, "what": what}));
         // The score matrices are not needed again.
         let _ = std::fs::remove_file(out.join("scores.npy"));
     }

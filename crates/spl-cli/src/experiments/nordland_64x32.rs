@@ -244,8 +244,8 @@ fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     )
 }
 
-/// Table VI on this pair: SPL, SeqSLAM on the image folders and Delta
-/// Descriptors, each alone with every core.
+/// Table VI on this pair: SPL, SeqSLAM on the image folders, Delta
+/// Descriptors and the fusion filter, each alone with every core.
 fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
     let s = p.s;
     let Some(model) = c.models.get(&(c.pair.reference.clone(), "SPL".into())) else {
@@ -262,6 +262,10 @@ fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
         model: model.path("run"),
         query_descriptors: qd.file.clone(),
         query_positions: qin.positions_file("Table VI timing")?.path.clone(),
+        reference_positions: rin
+            .positions_file("Table VI timing")
+            .ok()
+            .map(|p| p.path.clone()),
         reference_descriptors: rd.file.clone(),
         reference_images: rin.image_dir.clone(),
         query_images: qin.image_dir.clone(),
@@ -276,6 +280,7 @@ fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
         ("SPL", "SPL".to_string()),
         ("SeqSLAM", "SeqSLAM-SAD-pixels".to_string()),
         ("DD", "DD".to_string()),
+        ("Fusion", "Fusion".to_string()),
     ];
     p.plan.timing.push(TimingRun {
         stage: st,

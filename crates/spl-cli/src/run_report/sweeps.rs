@@ -20,7 +20,7 @@ pub(super) fn section(o: &mut String, sweeps: &[Sweep], run_dir: &Path, failed: 
         return;
     }
     let _ = writeln!(o, "## Positional input: noise, drift and speed changes\n");
-    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
+    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). `Fusion` (not in the paper: the fusion filter of vision and positions, `spl-match fusion`) reads the positions, so it runs again at every level with that level's positions; `Fusion-descriptors-only` is the same filter without them. AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
     for sw in sweeps {
         sweep(o, sw, run_dir, failed);
     }
@@ -85,11 +85,45 @@ fn sweep(o: &mut String, sw: &Sweep, run_dir: &Path, failed: &mut Vec<Failure>) 
                 fusion_verdict(sw, &reports, fused, t)
             );
         }
+        let alone = format!("{fused}-descriptors-only");
+        if labels.contains(&alone) {
+            let _ = writeln!(
+                o,
+                "- Where **{fused}** gets its advantage: {}.",
+                positions_gain(sw, &reports, fused, &alone)
+            );
+        }
     }
     let _ = writeln!(o);
     for &t in &TOLERANCES {
         figure(o, sw, &reports, &labels, t, run_dir, failed);
     }
+}
+
+/// What the positions add to the fusion filter at each level: AUC points
+/// at ±2 frames of `fused` over `alone`, the same filter on descriptors.
+fn positions_gain(
+    sw: &Sweep,
+    reports: &[(f64, Option<Report>)],
+    fused: &str,
+    alone: &str,
+) -> String {
+    let t = TOLERANCES[0];
+    let cells: Vec<String> = reports
+        .iter()
+        .filter_map(|(level, r)| {
+            let r = r.as_ref()?;
+            let gain = auc_at(r, fused, t)? - auc_at(r, alone, t)?;
+            Some(format!("{} = {level}: {:+.1}", sw.kind.key, 100.0 * gain))
+        })
+        .collect();
+    if cells.is_empty() {
+        return "not measured".into();
+    }
+    format!(
+        "the query's positions add (AUC points at ±{t} frames over {alone}, the same filter on descriptors alone) {}; where they add nothing, vision carries it",
+        cells.join(", ")
+    )
 }
 
 /// Issue 17's test of the fusion filter `fused` at ±`t` frames: at every
@@ -314,6 +348,22 @@ mod tests {
         ];
         let v = fusion_verdict(&sw, &good, "Fusion", 2);
         assert!(v.starts_with("within 1 point"), "{v}");
+        // What the positions add over the same filter on descriptors alone.
+        let with_alone = vec![
+            (
+                0.0,
+                Some(report(&[("Fusion", 20), ("Fusion-descriptors-only", 20)])),
+            ),
+            (
+                5.0,
+                Some(report(&[("Fusion", 20), ("Fusion-descriptors-only", 0)])),
+            ),
+        ];
+        let g = positions_gain(&sw, &with_alone, "Fusion", "Fusion-descriptors-only");
+        assert!(
+            g.contains("noise = 0: +0.0") && g.contains("noise = 5: +100.0"),
+            "{g}"
+        );
     }
 
     #[test]

@@ -44,4 +44,46 @@ pub(super) fn table_vi(o: &mut String, timings: &[Timed]) {
         );
     }
     let _ = writeln!(o, "The paper's 3,577 frames are Nordland at 0.1 fps from frame 1; ours are the mirror's 3,576 (frames 10, 20, …). SeqSLAM here is the pixel front-end (2,048-d), SPL and DD run on 2,048-d pixel descriptors; the paper's SPL and DD ran on 4,096-d NetVLAD descriptors.\n");
+    let per_frame: Vec<String> = timings
+        .iter()
+        .flat_map(|(_, t)| t["rows"].as_array().cloned().unwrap_or_default())
+        .filter(|r| r["method"] == "Fusion")
+        .filter_map(|r| r["ms_per_frame"].as_f64())
+        .map(|ms| format!("{ms:.2} ms"))
+        .collect();
+    if !per_frame.is_empty() {
+        let _ = writeln!(o, "Fusion (not in the paper) is the fusion filter run over the query frame by frame, as a robot would stream it, with the query's positions: {} per frame, similarities included (`cargo bench -p spl-baselines --bench fusion` times the filter alone).\n", per_frame.join(", "));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::TimingRun;
+    use crate::stage::StageCache;
+    use serde_json::json;
+
+    #[test]
+    fn the_fusion_row_and_its_time_per_frame_are_reported() {
+        let cache = StageCache::new("/nonexistent".into(), "/nonexistent/cache".into());
+        let run = TimingRun {
+            stage: cache.stage("timing-nordland-3576", json!({})),
+            experiment: None,
+        };
+        let t = json!({"threads": 2, "data": "Nordland", "rows": [
+            {"method": "SPL", "device": "cpu", "frames": 3576, "seconds": 5.0, "process_wall_s": 6.0},
+            {"method": "Fusion", "device": "cpu", "frames": 3576, "seconds": 7.152,
+             "ms_per_frame": 2.0, "process_wall_s": 8.0},
+        ]});
+        let mut o = String::new();
+        table_vi(&mut o, &[(run, t)]);
+        assert!(
+            o.contains("| Fusion | 3576 | cpu | 7.15 (8.0) | – |"),
+            "{o}"
+        );
+        assert!(o.contains("2.00 ms per frame"), "{o}");
+        let mut none = String::new();
+        table_vi(&mut none, &[]);
+        assert!(!none.contains("per frame"), "{none}");
+    }
 }
