@@ -469,7 +469,6 @@ pub struct FusionFilter {
     /// Unit-norm reference descriptors (`[N × D]`).
     reference: Array2<f32>,
     n: usize,
-    mu_ref: f64,
     calibration: VisionCalibration,
     mus: Vec<f64>,
     /// Reference positions and the route's scale, when positions are used.
@@ -658,7 +657,6 @@ impl FusionFilter {
             params: params.clone(),
             reference: unit,
             n,
-            mu_ref,
             calibration,
             mus,
             positions,
@@ -681,7 +679,7 @@ impl FusionFilter {
 
     /// `μ_ref`, the reference's own vision signal-to-noise (0 with vision off).
     pub fn mu_ref(&self) -> f64 {
-        self.mu_ref
+        self.calibration.used
     }
 
     /// How `μ_ref` was set.
@@ -912,7 +910,8 @@ impl FusionFilter {
     }
 
     /// For each odometry noise scale: `g(i, d)` (move-major `[(D + 1) × N]`,
-    /// `D` the longest step of any speed kernel), the density of this frame's
+    /// `D` the longest step of any speed kernel, one row per row of
+    /// `Positions::moves`), the density of this frame's
     /// move `Δp` given a move from place `i` to place `min(i + d, N − 1)`,
     /// `(1 − ε)·N(Δp; x_{i+d} − x_i, σ_o² I) + ε·u`, divided by its largest
     /// possible value; with the log of that divisor. Without a move (the first
@@ -923,7 +922,7 @@ impl FusionFilter {
             return Vec::new();
         };
         let n = self.n;
-        let width = self.max_kernel_step() + 1;
+        let width = ps.moves.len();
         let eps = self.params.position_outlier;
         ps.odometry
             .par_iter()
@@ -942,14 +941,6 @@ impl FusionFilter {
                 (Some(g), gauss.ln_top)
             })
             .collect()
-    }
-
-    fn max_kernel_step(&self) -> usize {
-        self.kernels
-            .iter()
-            .flat_map(|k| k.iter().map(|e| e.0))
-            .max()
-            .unwrap_or(0)
     }
 
     /// Updates the model weights with this frame's log evidence and mixes
@@ -1440,8 +1431,9 @@ mod tests {
     }
 
     /// Vision that is good but not perfect, positions that are poor (a
-    /// constant 6-place offset): the fused filter does better than positions
-    /// alone, and the bank moves its weight to the broad noise scales.
+    /// constant 6-place offset): the fused filter does as well as vision and
+    /// far better than positions alone, and the bank moves its weight to the
+    /// odometry models.
     #[test]
     fn poor_positions_are_outweighed_by_good_vision() {
         let n = 60;
@@ -1468,39 +1460,26 @@ mod tests {
             .unwrap()
             .with_positions(rp.clone(), qp.clone())
             .unwrap();
-        let v = hits(
+        let vision_only = hits(
             &FusionParams::new()
                 .check()
                 .unwrap()
                 .match_traversals(r.view(), q.view())
                 .unwrap(),
         );
-        let mu = FusionParams::new()
-            .check()
-            .unwrap()
-            .filter(r.view(), None)
-            .unwrap()
-            .mu_ref();
-        eprintln!("vision only {v}, mu_ref {mu}");
         let a = hits(&fused.match_traversals(r.view(), q.view()).unwrap());
         let b = hits(&positions_only.match_traversals(r.view(), q.view()).unwrap());
-        eprintln!("fused {a}, positions only {b} of 50");
+        assert!(vision_only >= 45, "vision only {vision_only} of 50");
+        assert!(a >= 45 && b <= 5, "fused {a}, positions only {b} of 50");
         let mut f = fused.filter(r.view(), Some(rp.view())).unwrap();
         for t in 0..n {
-            let st = f
-                .step(q.row(t).as_slice().unwrap(), Some([qp[[t, 0]], qp[[t, 1]]]))
+            f.step(q.row(t).as_slice().unwrap(), Some([qp[[t, 0]], qp[[t, 1]]]))
                 .unwrap();
-            let w = f.model_weights();
-            let top = (0..w.len()).max_by(|&a, &c| w[a].total_cmp(&w[c])).unwrap();
-            eprintln!(
-                "t {t} best {} conf {:.3} top model {:?} w {:.3}",
-                st.place, st.confidence, f.models[top], w[top]
-            );
         }
-        // Bank order: vision factor, then noise scale, then speed; the two
-        // broadest scales (32 steps and the route's extent) hold most weight.
+        // The offset looks precise frame by frame; the odometry models, which
+        // read only the change of position, hold the weight.
         let (abs, odo, _) = f.position_weights();
-        eprintln!("absolute {abs} odometry {odo}");
+        assert!(odo > 0.9, "absolute {abs}, odometry {odo}");
     }
 
     #[test]
