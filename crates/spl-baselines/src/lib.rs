@@ -73,7 +73,7 @@ pub use error::{Error, Result};
 pub use fusion::{Fusion, FusionFilter, FusionParams, FusionStep};
 pub use hmm::{Hmm, HmmParams};
 pub use ism::{FanOutWindow, Ism, IsmParams, IsmSolution};
-pub use mcn::{Mcn, McnParams, McnTies};
+pub use mcn::{Mcn, McnParams, McnProjection, McnTies};
 pub use opr::{Opr, OprOutput, OprParams};
 pub use pairwise::{Metric, Pairwise, PairwiseParams};
 pub use pixel::{PixelFrontEnd, PixelParams};

@@ -6,8 +6,10 @@
 //! # What it computes
 //!
 //! 1. **sLSBH** (sparsified locality-sensitive binary hashing, [`slsbh`]): each
-//!    descriptor `x` is projected, `y = P·x` with `P` a `[m × dim]` Gaussian
-//!    matrix whose rows have unit length, and encoded as `2m` bits: bit `i` of
+//!    descriptor `x` is projected, `y = P·x` with `P` a `[m × dim]` random
+//!    matrix whose rows have unit length ([`McnProjection`]: by default seeded
+//!    Hadamard rotations, or a dense Gaussian matrix), and encoded as `2m`
+//!    bits: bit `i` of
 //!    the first half is set for the `n = round(s·m)` largest `y_i`, bit `i` of
 //!    the second half for the `n` smallest (ties in `y` go to the lower `i`).
 //! 2. **Learning** on the reference traversal, one frame after another. The
@@ -69,8 +71,13 @@
 //!     tied with the k-th. That is the default here ([`McnTies::Include`]);
 //!     [`McnTies::Truncate`] keeps exactly `k`, ties to the higher column index,
 //!     which is the port under a stable sort (the fixture's setting).
-//!   - its projection matrix is uniform `rand`, not centred; here it is
-//!     Gaussian with unit rows, as locality-sensitive hashing needs.
+//!   - its projection matrix is uniform `rand`, not centred; here it is a
+//!     random rotation or a Gaussian matrix with unit rows, as
+//!     locality-sensitive hashing needs. The rotation (`H·S₃·H·S₂·H·S₁`, fast
+//!     Walsh–Hadamard transforms with random signs) is the default for speed:
+//!     its projections are as random for hashing as Gaussian ones (the
+//!     pseudo-random rotation of Andoni et al., NeurIPS 2015) and its codes
+//!     score alike (see [`McnParams::random_projection`]).
 //!
 //! Active columns are processed in order of increasing activity (ties by
 //! increasing index), new columns last, as in the port; the order decides the
@@ -81,12 +88,16 @@
 //! SplitMix64 streams derived from `seed` ([`McnRng`], documented so that a
 //! fixture can replay them), so a run is reproducible bit for bit.
 //!
-//! Cost: the projection is one `f32` matrix product (`2·N·dim·m` flops). The
-//! network's column activities dominate: every frame is compared with every
-//! column (`N_columns · connections_per_column` look-ups per frame), with up
-//! to `columns_per_pattern` new columns per reference frame. They are computed
-//! for blocks of 32 frames at once, in parallel over columns (learning) and
-//! over query blocks (inference); the sequential cell logic is cheap.
+//! Cost: the Gaussian projection is one `f32` matrix product (`2·N·dim·m`
+//! flops per traversal); the Hadamard one ([`McnProjection::Hadamard`]) three
+//! fast transforms per frame. The network's column activities dominate: every
+//! frame is compared with every column (`N_columns · connections_per_column`
+//! look-ups per frame), with up to `columns_per_pattern` new columns per
+//! reference frame. They are computed for blocks of 32 frames at once (on AVX2
+//! CPUs each connection adds a 32-frame bit mask to 32 byte counters), in
+//! parallel over columns; a single pass per block then keeps, per frame, only
+//! the columns that can be among the most active. The cell logic is sequential
+//! and cheap once the learned `(column, target)` pairs are kept per column.
 
 use crate::difference::Progress;
 use crate::validate;
@@ -96,6 +107,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use spl_core::{Error, MatchOutput, Matcher, Result, ScoreMatrix};
 use std::collections::HashSet;
+use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::Arc;
 
 /// How the `max_active_columns` most active columns are chosen when several tie
@@ -110,6 +122,20 @@ pub enum McnTies {
     Truncate,
 }
 
+/// The random projection of the sLSBH codes when none is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum McnProjection {
+    /// A dense `[m × dim]` Gaussian matrix with unit rows ([`gaussian_projection`]):
+    /// the authors' kind of projection, `2·N·dim·m` flops per traversal.
+    Gaussian,
+    /// Seeded random rotations `H·S₃·H·S₂·H·S₁` by fast Walsh–Hadamard
+    /// transforms ([`hadamard_project`]): unit, mutually orthogonal projections
+    /// in `O(N·m·log dim)`, the pseudo-random rotation of Andoni et al.'s
+    /// cross-polytope LSH (NeurIPS 2015).
+    Hadamard,
+}
+
 /// MCN's parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct McnParams {
@@ -122,6 +148,7 @@ pub struct McnParams {
     pub(crate) max_active_columns: usize,
     pub(crate) prob_additional_connection: f64,
     pub(crate) ties: McnTies,
+    pub(crate) random_projection: McnProjection,
     pub(crate) seed: u64,
 }
 
@@ -137,6 +164,7 @@ impl Default for McnParams {
             max_active_columns: 100,
             prob_additional_connection: 0.05,
             ties: McnTies::Include,
+            random_projection: McnProjection::Hadamard,
             seed: 0,
         }
     }
@@ -217,6 +245,17 @@ impl McnParams {
         self
     }
 
+    /// The projection used when none is given ([`Mcn::with_projection`]).
+    /// Default [`McnProjection::Hadamard`]: on Gardens Point (the offline
+    /// default descriptors) its AUC@2 is within 2.2 points of the Gaussian
+    /// one's on all three pairs (91.8 / 40.3 / 69.7 against 90.7 / 38.1 /
+    /// 70.4, D-R→D-L / D-L→N-R / D-R→N-R), at a twentieth of the projection's
+    /// cost (BENCHMARKS.md).
+    pub fn random_projection(mut self, kind: McnProjection) -> Self {
+        self.random_projection = kind;
+        self
+    }
+
     /// Seed of the projection and of the network's random draws. Default 0.
     pub fn seed(mut self, seed: u64) -> Self {
         self.seed = seed;
@@ -244,11 +283,14 @@ impl McnParams {
                 "must be at most 65535",
             ));
         }
-        if self.projection_dim > (u32::MAX / 2) as usize {
+        if self.projection_dim > MAX_BITS / 2 {
             return Err(validate::param(
                 "projection_dim",
                 self.projection_dim,
-                "is too large",
+                format!(
+                    "must be at most {} (codes of at most {MAX_BITS} bits)",
+                    MAX_BITS / 2
+                ),
             ));
         }
         validate::finite("sparsity", self.sparsity)?;
@@ -288,6 +330,9 @@ impl McnParams {
         })
     }
 }
+
+/// Most bits per code: connections store bit indices as `u16`.
+pub const MAX_BITS: usize = 1 << 16;
 
 /// `n = round(s·m)`, clamped to `m`.
 fn set_bits(m: usize, s: f64) -> usize {
@@ -444,7 +489,30 @@ pub fn slsbh(descriptors: ArrayView2<f32>, projection: ArrayView2<f32>, s: f64) 
             got: format!("{:?}", projection.shape()),
         });
     }
-    let (n_frames, m) = (descriptors.nrows(), projection.nrows());
+    Ok(encode(descriptors, projection.nrows(), s, |x, y| {
+        general_mat_mul(1.0, &x, &projection.t(), 0.0, y)
+    }))
+}
+
+/// sLSBH codes of `descriptors` under the seeded Hadamard rotations of
+/// [`hadamard_project`] (`m` projections, sparsity `s`): `2m` bits per frame.
+pub fn slsbh_hadamard(descriptors: ArrayView2<f32>, m: usize, s: f64, seed: u64) -> Codes {
+    let signs = hadamard_signs(m, descriptors.ncols(), seed);
+    encode(descriptors, m, s, |x, y| {
+        hadamard_project_into(x, &signs, y)
+    })
+}
+
+/// Encodes blocks of rows: `project(x, y)` writes the `m` projections of the
+/// block's rows `x` into `y` `[rows × m]`; the `n = round(s·m)` largest set the
+/// first half of the code, the `n` smallest the second.
+fn encode(
+    descriptors: ArrayView2<f32>,
+    m: usize,
+    s: f64,
+    project: impl Fn(ArrayView2<f32>, &mut Array2<f32>) + Sync,
+) -> Codes {
+    let n_frames = descriptors.nrows();
     let n = set_bits(m, s).max(1);
     let bits = 2 * m;
     let words = bits.div_ceil(64);
@@ -456,7 +524,7 @@ pub fn slsbh(descriptors: ArrayView2<f32>, projection: ArrayView2<f32>, s: f64) 
             let rows = b * BLOCK..(b * BLOCK + BLOCK).min(n_frames);
             let x = descriptors.slice_axis(Axis(0), rows.clone().into());
             let mut y = Array2::<f32>::zeros((rows.len(), m));
-            general_mat_mul(1.0, &x, &projection.t(), 0.0, &mut y);
+            project(x, &mut y);
             let mut idx: Vec<u32> = Vec::with_capacity(m);
             for (r, yr) in y.outer_iter().enumerate() {
                 let yr = yr.as_slice().expect("row-major product");
@@ -484,7 +552,85 @@ pub fn slsbh(descriptors: ArrayView2<f32>, projection: ArrayView2<f32>, s: f64) 
                 }
             }
         });
-    Ok(Codes { bits, words, data })
+    Codes { bits, words, data }
+}
+
+/// The Hadamard projection's stream seed offset (`"mcn_hada"` in ASCII).
+pub const HADAMARD_STREAM: u64 = 0x6D63_6E5F_6861_6461;
+
+/// Random signs of [`hadamard_project`]: `blocks × 3` vectors of `D` entries,
+/// `D` the power of two ≥ `dim`, `blocks = ⌈m / D⌉`; sign `t` (counted over all
+/// vectors in order) is bit 63 of output `t + 1` of the stream seeded with
+/// `seed ^ HADAMARD_STREAM`.
+fn hadamard_signs(m: usize, dim: usize, seed: u64) -> Vec<Vec<f32>> {
+    let d = dim.max(1).next_power_of_two();
+    let mut rng = McnRng::new(seed ^ HADAMARD_STREAM);
+    (0..3 * m.div_ceil(d))
+        .map(|_| {
+            (0..d)
+                .map(|_| if rng.next_u64() >> 63 == 1 { -1.0 } else { 1.0 })
+                .collect()
+        })
+        .collect()
+}
+
+/// In-place fast Walsh–Hadamard transform of `x` (length a power of two),
+/// unnormalised.
+fn fwht(x: &mut [f32]) {
+    let n = x.len();
+    let mut h = 1;
+    while h < n {
+        for block in x.chunks_exact_mut(2 * h) {
+            let (a, b) = block.split_at_mut(h);
+            for (a, b) in a.iter_mut().zip(b.iter_mut()) {
+                let (u, v) = (*a, *b);
+                *a = u + v;
+                *b = u - v;
+            }
+        }
+        h *= 2;
+    }
+}
+
+/// Projections of the rows of `x` `[rows × dim]` into `y` `[rows × m]` by
+/// seeded random rotations: each row is zero-padded to `D` (the power of two
+/// ≥ dim) and rotated by `H·S₃·H·S₂·H·S₁` per block (`H` the orthonormal
+/// Walsh–Hadamard matrix, `S` random ±1 diagonals); the blocks' outputs,
+/// concatenated, give the first `m` projections. Every projection is a unit
+/// vector, those of a block orthogonal.
+fn hadamard_project_into(x: ArrayView2<f32>, signs: &[Vec<f32>], y: &mut Array2<f32>) {
+    let m = y.ncols();
+    let d = signs.first().map_or(1, |s| s.len());
+    let scale = (d as f32).powf(-1.5);
+    let mut buf = vec![0f32; d];
+    for (xr, mut yr) in x.outer_iter().zip(y.outer_iter_mut()) {
+        for (b, s) in signs.chunks_exact(3).enumerate() {
+            buf.fill(0.0);
+            for (o, &v) in buf.iter_mut().zip(xr.iter()) {
+                *o = v;
+            }
+            for stage in s {
+                for (o, &sg) in buf.iter_mut().zip(stage) {
+                    *o *= sg;
+                }
+                fwht(&mut buf);
+            }
+            let lo = b * d;
+            let hi = (lo + d).min(m);
+            for (o, &v) in yr.slice_mut(ndarray::s![lo..hi]).iter_mut().zip(&buf) {
+                *o = v * scale;
+            }
+        }
+    }
+}
+
+/// The projections of [`slsbh_hadamard`] of `descriptors` `[frames × dim]`,
+/// `[frames × m]`.
+pub fn hadamard_project(descriptors: ArrayView2<f32>, m: usize, seed: u64) -> Array2<f32> {
+    let signs = hadamard_signs(m, descriptors.ncols(), seed);
+    let mut y = Array2::<f32>::zeros((descriptors.nrows(), m));
+    hadamard_project_into(descriptors, &signs, &mut y);
+    y
 }
 
 /// Validated MCN matcher.
@@ -516,12 +662,14 @@ const LANES: usize = 32;
 struct Network<'p> {
     p: &'p McnParams,
     /// `columns × connections_per_column` input bits.
-    ff: Vec<u32>,
+    ff: Vec<u16>,
     columns: usize,
     /// Outgoing prediction connections of each cell.
     conn: Vec<Vec<u32>>,
-    /// `(column, target cell)` pairs some cell of the column predicts.
-    col_targets: HashSet<u64>,
+    /// Per column, the target cells some cell of the column predicts (one small
+    /// set per column keeps the look-ups of a frame in a few cache lines; one
+    /// table of all pairs missed the cache on nearly every look-up).
+    col_targets: Vec<HashSet<u32, BuildHasherDefault<MixHasher>>>,
     pred: Vec<bool>,
     pred_set: Vec<u32>,
     prev_pred: Vec<bool>,
@@ -539,7 +687,7 @@ impl<'p> Network<'p> {
             ff: Vec::new(),
             columns: 0,
             conn: Vec::new(),
-            col_targets: HashSet::new(),
+            col_targets: Vec::new(),
             pred: Vec::new(),
             pred_set: Vec::new(),
             prev_pred: Vec::new(),
@@ -580,10 +728,11 @@ impl<'p> Network<'p> {
     fn new_column(&mut self, ones: &[u32]) -> u32 {
         for _ in 0..self.p.connections_per_column {
             let k = self.rng.below(ones.len());
-            self.ff.push(ones[k]);
+            self.ff.push(ones[k] as u16);
         }
         let cells = self.p.cells_per_column;
         self.conn.extend((0..cells).map(|_| Vec::new()));
+        self.col_targets.push(HashSet::default());
         self.pred.extend(std::iter::repeat_n(false, cells));
         self.prev_pred.extend(std::iter::repeat_n(false, cells));
         self.columns += 1;
@@ -674,13 +823,12 @@ impl<'p> Network<'p> {
                 if cur as usize / cells == prev_col {
                     continue;
                 }
-                let key = ((prev_col as u64) << 32) | cur as u64;
-                let existing = self.col_targets.contains(&key);
+                let existing = self.col_targets[prev_col].contains(&cur);
                 if !existing || self.rng.unit() <= self.p.prob_additional_connection {
                     let list = &mut self.conn[prev as usize];
                     if !list.contains(&cur) {
                         list.push(cur);
-                        self.col_targets.insert(key);
+                        self.col_targets[prev_col].insert(cur);
                     }
                 }
             }
@@ -688,29 +836,42 @@ impl<'p> Network<'p> {
     }
 }
 
-/// Activities (matching connections) of columns `cols` on the frames of a
-/// block: `table[b·LANES + j]` is bit `b` of the block's frame `j`; writes
-/// `out[(c − cols.start)·LANES + j]`.
-fn block_activity(ff: &[u32], n_con: usize, table: &[u8], out: &mut [u16]) {
-    let lane = |b: u32| -> &[u8; LANES] {
-        table[b as usize * LANES..(b as usize + 1) * LANES]
-            .try_into()
-            .expect("LANES entries")
-    };
-    for (col, o) in ff.chunks_exact(n_con).zip(out.chunks_exact_mut(LANES)) {
-        if n_con <= u8::MAX as usize {
-            // Byte lanes cannot overflow: at most n_con ≤ 255 ones are added.
-            let mut acc = [0u8; LANES];
-            for &b in col {
-                let t = lane(b);
-                for j in 0..LANES {
-                    acc[j] += t[j];
-                }
-            }
-            for (o, a) in o.iter_mut().zip(acc) {
-                *o = a as u16;
-            }
-        } else {
+/// Hashes the target cells of a column's learned connections with SplitMix64's
+/// output mix: a few multiplies, against SipHash's rounds, and every output bit
+/// depends on every key bit.
+#[derive(Default)]
+struct MixHasher(u64);
+
+impl Hasher for MixHasher {
+    fn finish(&self) -> u64 {
+        splitmix_mix(self.0)
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = self.0.rotate_left(8) ^ b as u64;
+        }
+    }
+
+    fn write_u32(&mut self, x: u32) {
+        self.0 ^= x as u64;
+    }
+}
+
+/// Activities (matching connections) of the columns of `ff` on the frames of
+/// `tables.len()` blocks: writes `out[c·lanes + g·LANES + j]` (`lanes =
+/// tables.len()·LANES`) for frame `j` of block `g`. Byte-lane version:
+/// `table[b·LANES + j]` is bit `b` of the block's frame `j`, as 0 or 1.
+#[inline(always)]
+fn block_activity_bytes(ff: &[u16], n_con: usize, tables: &[Vec<u8>], out: &mut [u16]) {
+    let lanes = tables.len() * LANES;
+    for (col, o) in ff.chunks_exact(n_con).zip(out.chunks_exact_mut(lanes)) {
+        for (table, o) in tables.iter().zip(o.chunks_exact_mut(LANES)) {
+            let lane = |b: u16| -> &[u8; LANES] {
+                table[b as usize * LANES..(b as usize + 1) * LANES]
+                    .try_into()
+                    .expect("LANES entries")
+            };
             let mut acc = [0u16; LANES];
             for &b in col {
                 let t = lane(b);
@@ -723,96 +884,267 @@ fn block_activity(ff: &[u32], n_con: usize, table: &[u8], out: &mut [u16]) {
     }
 }
 
-/// Activities of all `columns` on frames `frames` of `codes` (at most LANES),
-/// `[columns × LANES]`, in parallel over columns.
-fn activities(ff: &[u32], n_con: usize, codes: &Codes, frames: std::ops::Range<usize>) -> Vec<u16> {
-    let columns = ff.len() / n_con;
-    let mut table = vec![0u8; codes.bits * LANES];
-    for (j, t) in frames.enumerate() {
-        for b in codes.ones(t) {
-            table[b as usize * LANES + j] = 1;
+/// [`block_activity_bytes`] with bit lanes: bit `j` of `masks[g][b]` is bit
+/// `b` of frame `j` of block `g`. Each connection spreads its 4-byte frame mask
+/// over 32 byte counters (broadcast, byte shuffle, bit test, subtract).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(unsafe_code)]
+fn block_activity_masks_avx2(ff: &[u16], n_con: usize, masks: &[Vec<u32>], out: &mut [u16]) {
+    use std::arch::x86_64::*;
+    // Byte j of a 128-bit half takes byte j / 8 of the mask (the upper half:
+    // bytes 2 and 3); it tests bit j % 8.
+    let spread = _mm256_setr_epi8(
+        0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3,
+        3, 3,
+    );
+    let bit = _mm256_set1_epi64x(0x8040_2010_0804_0201u64 as i64);
+    let lanes = masks.len() * LANES;
+    for (col, o) in ff.chunks_exact(n_con).zip(out.chunks_exact_mut(lanes)) {
+        for (m, o) in masks.iter().zip(o.chunks_exact_mut(LANES)) {
+            let mut total = [0u16; LANES];
+            // Byte counters hold up to 255 connections.
+            for part in col.chunks(255) {
+                let mut acc = _mm256_setzero_si256();
+                for &b in part {
+                    let v = _mm256_set1_epi32(m[b as usize] as i32);
+                    let bytes = _mm256_shuffle_epi8(v, spread);
+                    let set = _mm256_cmpeq_epi8(_mm256_and_si256(bytes, bit), bit);
+                    acc = _mm256_sub_epi8(acc, set);
+                }
+                let mut c = [0u8; LANES];
+                // SAFETY: `c` holds 32 bytes.
+                unsafe { _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, acc) };
+                for (t, v) in total.iter_mut().zip(c) {
+                    *t += v as u16;
+                }
+            }
+            o.copy_from_slice(&total);
         }
     }
-    let mut out = vec![0u16; columns * LANES];
-    const CHUNK: usize = 512;
-    out.par_chunks_mut(CHUNK * LANES)
-        .zip(ff.par_chunks(CHUNK * n_con))
-        .for_each(|(o, f)| block_activity(f, n_con, &table, o));
-    out
+}
+
+/// Frames by bit, one table per block of [`LANES`] frames, for
+/// [`block_activity`].
+enum Tables {
+    /// Bit masks (AVX2 CPUs).
+    Masks(Vec<Vec<u32>>),
+    /// Byte lanes.
+    Bytes(Vec<Vec<u8>>),
+}
+
+const _: () = assert!(LANES == 32, "the bit-lane kernel holds a block in a u32");
+
+impl Tables {
+    /// Bit masks where the CPU has AVX2, byte lanes otherwise.
+    fn new(codes: &Codes, frames: std::ops::Range<usize>) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Self::masks(codes, frames);
+        }
+        Self::bytes(codes, frames)
+    }
+
+    /// The frames of each block as bit masks.
+    fn masks(codes: &Codes, frames: std::ops::Range<usize>) -> Self {
+        let end = frames.end;
+        Tables::Masks(
+            frames
+                .step_by(LANES)
+                .map(|t0| {
+                    let mut masks = vec![0u32; codes.bits];
+                    for (j, t) in (t0..(t0 + LANES).min(end)).enumerate() {
+                        for b in codes.ones(t) {
+                            masks[b as usize] |= 1 << j;
+                        }
+                    }
+                    masks
+                })
+                .collect(),
+        )
+    }
+
+    /// The frames of each block as byte lanes.
+    fn bytes(codes: &Codes, frames: std::ops::Range<usize>) -> Self {
+        let end = frames.end;
+        Tables::Bytes(
+            frames
+                .step_by(LANES)
+                .map(|t0| {
+                    let mut table = vec![0u8; codes.bits * LANES];
+                    for (j, t) in (t0..(t0 + LANES).min(end)).enumerate() {
+                        for b in codes.ones(t) {
+                            table[b as usize * LANES + j] = 1;
+                        }
+                    }
+                    table
+                })
+                .collect(),
+        )
+    }
+
+    fn blocks(&self) -> usize {
+        match self {
+            Tables::Masks(m) => m.len(),
+            Tables::Bytes(t) => t.len(),
+        }
+    }
+}
+
+/// Activities on the blocks of `tables`: the AVX2 bit-lane kernel where the
+/// CPU has AVX2, the byte-lane one otherwise (the counts are integers: the
+/// same either way).
+#[allow(unsafe_code)]
+fn block_activity(ff: &[u16], n_con: usize, tables: &Tables, out: &mut [u16]) {
+    match tables {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: masks are only built when the CPU has AVX2 (`Tables::new`).
+        Tables::Masks(m) => unsafe { block_activity_masks_avx2(ff, n_con, m, out) },
+        #[cfg(not(target_arch = "x86_64"))]
+        Tables::Masks(_) => unreachable!("masks are built on x86_64 only"),
+        Tables::Bytes(t) => block_activity_bytes(ff, n_con, t, out),
+    }
+}
+
+/// Column chunks for the parallel passes: at least 512 columns, about four per
+/// thread.
+fn chunk_columns(columns: usize) -> usize {
+    columns
+        .div_ceil(4 * rayon::current_num_threads().max(1))
+        .max(512)
+}
+
+/// Column activities on the frames of one or more blocks of [`LANES`]:
+/// `act[c·lanes + j]` is column `c`'s activity on frame `j` of the range
+/// (`lanes` a multiple of LANES; lanes past the range's end are 0).
+struct Block {
+    act: Vec<u16>,
+    lanes: usize,
+}
+
+/// Activities of all columns of `ff` on frames `frames` of `codes` (one or
+/// more blocks of [`LANES`]), in one pass over the columns, in parallel.
+fn activities(ff: &[u16], n_con: usize, codes: &Codes, frames: std::ops::Range<usize>) -> Block {
+    activities_with(ff, n_con, Tables::new(codes, frames))
+}
+
+/// [`activities`] on given tables.
+fn activities_with(ff: &[u16], n_con: usize, tables: Tables) -> Block {
+    let columns = ff.len() / n_con;
+    let lanes = tables.blocks() * LANES;
+    let mut act = vec![0u16; columns * lanes];
+    let chunk = chunk_columns(columns);
+    act.par_chunks_mut(chunk * lanes)
+        .zip(ff.par_chunks(chunk * n_con))
+        .for_each(|(o, f)| block_activity(f, n_con, &tables, o));
+    Block { act, lanes }
+}
+
+impl Block {
+    /// Per frame `j`, `(activity, column)` of the columns that can be among the
+    /// `k` most active of those with activity ≥ `min[j]`: every such column is
+    /// there, in column order, with others below the k-th activity ([`choose`]
+    /// picks exactly). One pass, in parallel over column chunks: each chunk
+    /// keeps the columns at or above a floor per frame, which starts at
+    /// `min[j]` and, whenever 2k are kept, rises to the k-th highest activity
+    /// kept (never above the k-th highest of all columns).
+    fn candidates(&self, min: &[u32], k: usize) -> Vec<Vec<(u16, u32)>> {
+        let lanes = self.lanes;
+        assert_eq!(min.len(), lanes, "one floor per lane");
+        let k = k.max(1);
+        let columns = self.act.len() / lanes;
+        let chunk = chunk_columns(columns);
+        let found: Vec<Vec<Vec<(u16, u32)>>> = self
+            .act
+            .par_chunks(chunk * lanes)
+            .enumerate()
+            .map(|(ci, a)| {
+                let mut floor = min.to_vec();
+                let mut kept: Vec<Vec<(u16, u32)>> = vec![Vec::new(); lanes];
+                for (c, a) in a.chunks_exact(lanes).enumerate() {
+                    for (g, (a, floor)) in a
+                        .chunks_exact(LANES)
+                        .zip(floor.chunks_exact_mut(LANES))
+                        .enumerate()
+                    {
+                        let mut hit = false;
+                        for j in 0..LANES {
+                            hit |= a[j] as u32 >= floor[j];
+                        }
+                        if !hit {
+                            continue;
+                        }
+                        for j in 0..LANES {
+                            if (a[j] as u32) < floor[j] {
+                                continue;
+                            }
+                            let list = &mut kept[g * LANES + j];
+                            list.push((a[j], (ci * chunk + c) as u32));
+                            if list.len() >= 2 * k {
+                                let (_, kth, _) =
+                                    list.select_nth_unstable_by(k - 1, |x, y| y.0.cmp(&x.0));
+                                floor[j] = kth.0 as u32;
+                                let f = floor[j];
+                                list.retain(|x| x.0 as u32 >= f);
+                                list.sort_unstable_by_key(|x| x.1);
+                            }
+                        }
+                    }
+                }
+                kept
+            })
+            .collect();
+        let mut per = vec![Vec::new(); lanes];
+        for chunk in found {
+            for (j, list) in chunk.into_iter().enumerate() {
+                per[j].extend(list);
+            }
+        }
+        per
+    }
+}
+
+/// The smallest activity `a` with `a / n_con > threshold`, `n_con + 1` if none.
+fn min_activity(n_con: usize, threshold: f64) -> u32 {
+    (0..=n_con)
+        .find(|&a| a as f64 / n_con as f64 > threshold)
+        .unwrap_or(n_con + 1) as u32
 }
 
 /// Activity of one column on one frame's bit set.
-fn column_activity(ff: &[u32], row: &[u64]) -> u16 {
+fn column_activity(ff: &[u16], row: &[u64]) -> u16 {
     ff.iter()
         .map(|&b| ((row[b as usize / 64] >> (b % 64)) & 1) as u16)
         .sum()
 }
 
-/// The active columns: the `k` highest activities (ties as `ties`) among the
-/// columns whose activity `a` passes `keep(a)`, ordered by increasing activity,
-/// then increasing index.
-fn select(
-    act: impl Fn(usize) -> u16,
-    columns: usize,
-    n_con: usize,
-    k: usize,
-    ties: McnTies,
-    keep: impl Fn(u16) -> bool,
-) -> Vec<u32> {
-    let mut hist = vec![0usize; n_con + 1];
-    for c in 0..columns {
-        let a = act(c);
-        if keep(a) {
-            hist[a as usize] += 1;
-        }
-    }
-    // The k-th highest activity and how many lie above it.
-    let (mut above, mut kth) = (0usize, None);
-    for v in (0..=n_con).rev() {
-        if above + hist[v] >= k {
-            kth = Some(v);
-            break;
-        }
-        above += hist[v];
-    }
-    let mut out: Vec<(u16, u32)> = Vec::new();
-    match kth {
-        None => {
-            for c in 0..columns {
-                let a = act(c);
-                if keep(a) {
-                    out.push((a, c as u32));
-                }
+/// The active columns among `candidates` `(activity, column)` (each column
+/// once; every column that can be chosen must be there): the `k` highest
+/// activities (ties as `ties`), ordered by increasing activity, then
+/// increasing index.
+fn choose(mut c: Vec<(u16, u32)>, k: usize, ties: McnTies) -> Vec<u32> {
+    if c.len() > k {
+        // Decreasing activity, ties by increasing index.
+        c.sort_unstable_by(|x, y| y.0.cmp(&x.0).then(x.1.cmp(&y.1)));
+        let v = c[k - 1].0;
+        let above = c.iter().take_while(|x| x.0 > v).count();
+        let tied_end = above + c[above..].iter().take_while(|x| x.0 == v).count();
+        match ties {
+            McnTies::Include => c.truncate(tied_end),
+            McnTies::Truncate => {
+                // Keep the highest indices among the tied.
+                c.drain(above..tied_end - (k - above));
+                c.truncate(k);
             }
         }
-        Some(v) => {
-            let mut tied = Vec::new();
-            for c in 0..columns {
-                let a = act(c);
-                if !keep(a) || (a as usize) < v {
-                    continue;
-                }
-                if a as usize > v {
-                    out.push((a, c as u32));
-                } else {
-                    tied.push(c as u32);
-                }
-            }
-            let take = match ties {
-                McnTies::Include => tied.len(),
-                McnTies::Truncate => k - above,
-            };
-            let skip = tied.len() - take;
-            out.extend(tied[skip..].iter().map(|&c| (v as u16, c)));
-        }
     }
-    out.sort_unstable();
-    out.into_iter().map(|(_, c)| c).collect()
+    c.sort_unstable();
+    c.into_iter().map(|(_, col)| col).collect()
 }
 
 impl Mcn {
     /// Uses `p` `[m × dim]` as the sLSBH projection instead of the seeded
-    /// Gaussian one (its `m` replaces `projection_dim`); checked against the
+    /// random one (its `m` replaces `projection_dim`); checked against the
     /// descriptors when matching.
     pub fn with_projection(mut self, p: Array2<f32>) -> Result<Self> {
         if p.nrows() == 0 || p.ncols() == 0 {
@@ -841,6 +1173,16 @@ impl Mcn {
                 format!("sets 0 bits per half of a {}-row projection", p.nrows()),
             ));
         }
+        if p.nrows() > MAX_BITS / 2 {
+            return Err(validate::param(
+                "projection_dim",
+                p.nrows(),
+                format!(
+                    "(rows of the given projection) must be at most {}",
+                    MAX_BITS / 2
+                ),
+            ));
+        }
         self.params.projection_dim = p.nrows();
         self.projection = Some(Arc::new(p));
         Ok(self)
@@ -854,16 +1196,19 @@ impl Mcn {
 
     /// The sLSBH codes of `descriptors` under this matcher's projection.
     pub fn codes(&self, descriptors: ArrayView2<f32>) -> Result<Codes> {
-        match &self.projection {
-            Some(p) => slsbh(descriptors, p.view(), self.params.sparsity),
-            None => {
-                let p = gaussian_projection(
-                    self.params.projection_dim,
-                    descriptors.ncols(),
-                    self.params.seed,
-                );
-                slsbh(descriptors, p.view(), self.params.sparsity)
+        let p = &self.params;
+        match (&self.projection, p.random_projection) {
+            (Some(given), _) => slsbh(descriptors, given.view(), p.sparsity),
+            (None, McnProjection::Gaussian) => {
+                let g = gaussian_projection(p.projection_dim, descriptors.ncols(), p.seed);
+                slsbh(descriptors, g.view(), p.sparsity)
             }
+            (None, McnProjection::Hadamard) => Ok(slsbh_hadamard(
+                descriptors,
+                p.projection_dim,
+                p.sparsity,
+                p.seed,
+            )),
         }
     }
 
@@ -875,6 +1220,13 @@ impl Mcn {
                 what: "MCN codes".into(),
                 expected: "at least one reference and one query frame".into(),
                 got: format!("{} and {} frames", reference.frames(), query.frames()),
+            });
+        }
+        if reference.bits > MAX_BITS {
+            return Err(Error::Shape {
+                what: "MCN codes".into(),
+                expected: format!("at most {MAX_BITS} bits"),
+                got: format!("{} bits", reference.bits),
             });
         }
         if reference.bits != query.bits {
@@ -900,34 +1252,37 @@ impl Mcn {
         }
         let mut net = Network::new(p);
         let mut reference_winners = Vec::with_capacity(reference.frames());
-        let threshold = p.min_column_activity;
+        let k = p.max_active_columns;
+        let min_learning = min_activity(n_con, p.min_column_activity);
         for t0 in (0..reference.frames()).step_by(LANES) {
             let t1 = (t0 + LANES).min(reference.frames());
+            // The older columns over the threshold, for every frame of the
+            // block (few: the threshold is high); columns made within the block
+            // are scored frame by frame below.
             let known = net.columns;
             let block = activities(&net.ff, n_con, reference, t0..t1);
+            let mut min = vec![u32::MAX; block.lanes];
+            min[..t1 - t0].fill(min_learning);
+            let mut candidates = block.candidates(&min, k);
+            drop(block);
             for t in t0..t1 {
                 let row = reference.row(t);
-                let ones = reference.ones(t);
-                let j = t - t0;
-                let fresh: Vec<u16> = (known..net.columns)
-                    .map(|c| column_activity(&net.ff[c * n_con..(c + 1) * n_con], row))
-                    .collect();
-                let act = |c: usize| {
-                    if c < known {
-                        block[c * LANES + j]
-                    } else {
-                        fresh[c - known]
+                let mut c = std::mem::take(&mut candidates[t - t0]);
+                for col in known..net.columns {
+                    let a = column_activity(&net.ff[col * n_con..(col + 1) * n_con], row);
+                    if a as u32 >= min_learning {
+                        c.push((a, col as u32));
                     }
-                };
+                }
                 net.begin_frame();
-                let mut active =
-                    select(act, net.columns, n_con, p.max_active_columns, p.ties, |a| {
-                        a as f64 / n_con as f64 > threshold
-                    });
+                let mut active = choose(c, k, p.ties);
                 let missing = p.columns_per_pattern.saturating_sub(active.len());
-                for _ in 0..missing {
-                    let c = net.new_column(&ones);
-                    active.push(c);
+                if missing > 0 {
+                    let ones = reference.ones(t);
+                    for _ in 0..missing {
+                        let c = net.new_column(&ones);
+                        active.push(c);
+                    }
                 }
                 net.step(&active, true);
                 reference_winners.push(net.winners.clone());
@@ -938,23 +1293,19 @@ impl Mcn {
         }
         // Inference: the active columns of every query frame (independent of
         // the state), then the cell logic in order.
-        let blocks: Vec<usize> = (0..query.frames()).step_by(LANES).collect();
-        let actives: Vec<Vec<Vec<u32>>> = blocks
+        let groups: Vec<usize> = (0..query.frames()).step_by(LANES).collect();
+        let actives: Vec<Vec<Vec<u32>>> = groups
             .par_iter()
             .map(|&t0| {
                 let t1 = (t0 + LANES).min(query.frames());
                 let block = activities(&net.ff, n_con, query, t0..t1);
-                let out = (0..t1 - t0)
-                    .map(|j| {
-                        select(
-                            |c| block[c * LANES + j],
-                            net.columns,
-                            n_con,
-                            p.max_active_columns,
-                            p.ties,
-                            |_| true,
-                        )
-                    })
+                let mut min = vec![u32::MAX; block.lanes];
+                min[..t1 - t0].fill(0);
+                let out = block
+                    .candidates(&min, k)
+                    .into_iter()
+                    .take(t1 - t0)
+                    .map(|c| choose(c, k, p.ties))
                     .collect();
                 if let Some(pr) = &self.progress {
                     pr.add(t1 - t0);
@@ -1047,11 +1398,12 @@ impl Matcher for Mcn {
 
     fn params(&self) -> serde_json::Value {
         let mut v = serde_json::to_value(&self.params).expect("params serialise");
-        v["projection"] = serde_json::Value::from(if self.projection.is_some() {
-            "given"
-        } else {
-            "gaussian (seeded)"
-        });
+        v["projection"] =
+            serde_json::Value::from(match (&self.projection, self.params.random_projection) {
+                (Some(_), _) => "given",
+                (None, McnProjection::Gaussian) => "gaussian (seeded)",
+                (None, McnProjection::Hadamard) => "hadamard rotations (seeded)",
+            });
         v
     }
 
@@ -1061,22 +1413,17 @@ impl Matcher for Mcn {
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
         validate::descriptor_pair(reference, query)?;
-        let (r, q) = match &self.projection {
-            Some(p) => (
-                slsbh(reference, p.view(), self.params.sparsity)?,
-                slsbh(query, p.view(), self.params.sparsity)?,
-            ),
-            None => {
-                let p = gaussian_projection(
-                    self.params.projection_dim,
-                    reference.ncols(),
-                    self.params.seed,
-                );
+        let (r, q) = match (&self.projection, self.params.random_projection) {
+            (None, McnProjection::Gaussian) => {
+                // One projection for both traversals.
+                let p = &self.params;
+                let g = gaussian_projection(p.projection_dim, reference.ncols(), p.seed);
                 (
-                    slsbh(reference, p.view(), self.params.sparsity)?,
-                    slsbh(query, p.view(), self.params.sparsity)?,
+                    slsbh(reference, g.view(), p.sparsity)?,
+                    slsbh(query, g.view(), p.sparsity)?,
                 )
             }
+            _ => (self.codes(reference)?, self.codes(query)?),
         };
         let run = self.run_codes(&r, &q)?;
         Ok(MatchOutput::from_scores(ScoreMatrix::new(run.similarity)))
@@ -1106,49 +1453,173 @@ mod tests {
         assert_eq!(c.row(0).to_vec(), vec![1, 0, 0, 0, 1, 0, 0, 0]);
     }
 
-    #[test]
-    fn select_keeps_ties_or_truncates_to_the_higher_index() {
-        let act = [3u16, 5, 5, 1, 5, 4];
-        let f = |c: usize| act[c];
-        assert_eq!(
-            select(f, 6, 5, 2, McnTies::Include, |_| true),
-            vec![1, 2, 4]
-        );
-        assert_eq!(select(f, 6, 5, 2, McnTies::Truncate, |_| true), vec![2, 4]);
-        // Increasing activity, then index; the threshold filters first.
-        assert_eq!(
-            select(f, 6, 5, 4, McnTies::Truncate, |_| true),
-            vec![5, 1, 2, 4]
-        );
-        assert_eq!(
-            select(f, 6, 5, 10, McnTies::Include, |a| a > 3),
-            vec![5, 1, 2, 4]
-        );
-        assert!(select(f, 6, 5, 3, McnTies::Include, |a| a > 5).is_empty());
+    /// The active columns by brute force over all activities `act` (the
+    /// definition [`Block::candidates`] and [`choose`] must reproduce).
+    fn select_all(act: &[u16], k: usize, ties: McnTies, min: u32) -> Vec<u32> {
+        let mut kept: Vec<(u16, u32)> = act
+            .iter()
+            .enumerate()
+            .filter(|(_, &a)| a as u32 >= min)
+            .map(|(c, &a)| (a, c as u32))
+            .collect();
+        if kept.len() > k {
+            let mut by = kept.clone();
+            by.sort_by_key(|x| std::cmp::Reverse(x.0));
+            let kth = by[k - 1].0;
+            let above = by.iter().filter(|x| x.0 > kth).count();
+            let mut tied: Vec<u32> = by.iter().filter(|x| x.0 == kth).map(|x| x.1).collect();
+            tied.sort();
+            let take = match ties {
+                McnTies::Include => tied.len(),
+                McnTies::Truncate => k - above,
+            };
+            let keep_tied: Vec<u32> = tied[tied.len() - take..].to_vec();
+            kept.retain(|x| x.0 > kth || (x.0 == kth && keep_tied.contains(&x.1)));
+        }
+        kept.sort();
+        kept.into_iter().map(|x| x.1).collect()
     }
 
     #[test]
-    fn block_activities_equal_per_frame_counts_in_both_lane_widths() {
-        let x = Array2::from_shape_fn((40, 16), |(i, j)| {
+    fn choose_keeps_ties_or_truncates_to_the_higher_index() {
+        let c = |act: &[u16]| -> Vec<(u16, u32)> {
+            act.iter()
+                .enumerate()
+                .map(|(i, &a)| (a, i as u32))
+                .collect()
+        };
+        let act = [3u16, 5, 5, 1, 5, 4];
+        assert_eq!(choose(c(&act), 2, McnTies::Include), vec![1, 2, 4]);
+        assert_eq!(choose(c(&act), 2, McnTies::Truncate), vec![2, 4]);
+        // Increasing activity, then index.
+        assert_eq!(choose(c(&act), 4, McnTies::Truncate), vec![5, 1, 2, 4]);
+        assert_eq!(
+            choose(c(&act), 10, McnTies::Include),
+            vec![3, 0, 5, 1, 2, 4]
+        );
+        assert!(choose(Vec::new(), 3, McnTies::Include).is_empty());
+        for ties in [McnTies::Include, McnTies::Truncate] {
+            for k in 1..8 {
+                assert_eq!(
+                    choose(c(&act), k, ties),
+                    select_all(&act, k, ties, 0),
+                    "{ties:?} k {k}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn candidates_then_choose_equal_the_selection_over_all_columns() {
+        // Many columns with few distinct activities (many ties), over chunk
+        // boundaries, with and without a floor.
+        let columns = 3000;
+        let lanes = 2 * LANES;
+        let mut rng = McnRng::new(11);
+        let act: Vec<u16> = (0..columns * lanes).map(|_| rng.below(40) as u16).collect();
+        let block = Block {
+            act: act.clone(),
+            lanes,
+        };
+        for (k, floor) in [
+            (1usize, 0u32),
+            (7, 0),
+            (100, 0),
+            (100, 37),
+            (5000, 0),
+            (3, 41),
+        ] {
+            let min = vec![floor; lanes];
+            let cands = block.candidates(&min, k);
+            for ties in [McnTies::Include, McnTies::Truncate] {
+                for j in [0, 5, LANES + 3, lanes - 1] {
+                    let column: Vec<u16> = (0..columns).map(|c| act[c * lanes + j]).collect();
+                    assert_eq!(
+                        choose(cands[j].clone(), k, ties),
+                        select_all(&column, k, ties, floor),
+                        "k {k}, floor {floor}, {ties:?}, frame {j}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn block_activities_equal_per_frame_counts_in_both_kernels() {
+        let x = Array2::from_shape_fn((80, 16), |(i, j)| {
             (splitmix_mix((i * 16 + j) as u64) >> 40) as f32 - 8.0e6
         });
         let p = gaussian_projection(128, 16, 1);
         let codes = slsbh(x.view(), p.view(), 0.25).unwrap();
         let mut rng = McnRng::new(5);
+        // Two blocks, the second partial; 300 connections overflow a byte.
+        let frames = 3..3 + LANES + 20;
+        let mut kernels = vec![("bytes", Tables::bytes as fn(&Codes, _) -> Tables)];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            kernels.push(("masks", Tables::masks));
+        }
         for n_con in [200usize, 300] {
-            let ff: Vec<u32> = (0..7 * n_con).map(|_| rng.below(256) as u32).collect();
-            let act = activities(&ff, n_con, &codes, 3..3 + LANES);
-            for c in 0..7 {
-                for j in 0..LANES {
-                    let want = column_activity(&ff[c * n_con..(c + 1) * n_con], codes.row(3 + j));
-                    assert_eq!(
-                        act[c * LANES + j],
-                        want,
-                        "n_con {n_con}, column {c}, frame {j}"
-                    );
+            let ff: Vec<u16> = (0..7 * n_con).map(|_| rng.below(256) as u16).collect();
+            for (name, make) in &kernels {
+                let block = activities_with(&ff, n_con, make(&codes, frames.clone()));
+                assert_eq!(block.lanes, 2 * LANES);
+                for c in 0..7 {
+                    for j in 0..block.lanes {
+                        let want = if j < frames.len() {
+                            column_activity(&ff[c * n_con..(c + 1) * n_con], codes.row(3 + j))
+                        } else {
+                            0
+                        };
+                        assert_eq!(
+                            block.act[c * block.lanes + j],
+                            want,
+                            "{name}, n_con {n_con}, column {c}, frame {j}"
+                        );
+                    }
                 }
             }
         }
+    }
+
+    #[test]
+    fn hadamard_projections_are_unit_orthogonal_and_seeded() {
+        // Rows of the identity give the projection matrix's columns; with
+        // dim 24 (padded to 32) and m 40 (two rotations, the second cut).
+        let dim = 24;
+        let eye = Array2::from_shape_fn((dim, dim), |(i, j)| (i == j) as u8 as f32);
+        let y = hadamard_project(eye.view(), 40, 3);
+        // A full rotation (dim 32) is orthonormal.
+        let full = Array2::from_shape_fn((32, 32), |(i, j)| (i == j) as u8 as f32);
+        let r = hadamard_project(full.view(), 32, 3);
+        let gram = r.t().dot(&r);
+        for i in 0..32 {
+            for j in 0..32 {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!(
+                    (gram[[i, j]] - want).abs() < 1e-5,
+                    "gram[{i},{j}] = {}",
+                    gram[[i, j]]
+                );
+            }
+        }
+        assert_eq!(y, hadamard_project(eye.view(), 40, 3));
+        assert_ne!(y, hadamard_project(eye.view(), 40, 4));
+        // The codes are those of the projections (inputs without ties).
+        let x = Array2::from_shape_fn((5, dim), |(i, j)| {
+            (splitmix_mix((i * dim + j) as u64) >> 11) as f32 / (1u64 << 53) as f32 - 0.5
+        });
+        let codes = slsbh_hadamard(x.view(), 40, 0.25, 3);
+        let by_matrix = slsbh(x.view(), hadamard_matrix(40, dim, 3).view(), 0.25).unwrap();
+        assert_eq!(codes, by_matrix);
+        assert_eq!(codes.frames(), 5);
+    }
+
+    /// The `[m × dim]` matrix of the Hadamard projection (its rows: the
+    /// projections of the unit vectors, transposed).
+    fn hadamard_matrix(m: usize, dim: usize, seed: u64) -> Array2<f32> {
+        let eye = Array2::from_shape_fn((dim, dim), |(i, j)| (i == j) as u8 as f32);
+        hadamard_project(eye.view(), m, seed).t().to_owned()
     }
 
     #[test]

@@ -13,7 +13,7 @@ use spl_baselines::{
     PairwiseParams, PixelParams, SearchWindow, SeqSlamParams,
 };
 use spl_baselines::{FanOutWindow, IsmParams};
-use spl_baselines::{McnParams, McnTies};
+use spl_baselines::{McnParams, McnProjection, McnTies};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -175,7 +175,7 @@ enum Method {
         #[command(flatten)]
         common: Common,
     },
-    /// MCN (Neubert, Schubert & Protzel, RA-L 2019): sLSBH binary codes (seeded Gaussian random
+    /// MCN (Neubert, Schubert & Protzel, RA-L 2019): sLSBH binary codes (a seeded random
     /// projection, the largest and the smallest s·m projections set) feed a minicolumn network
     /// that learns the reference sequence; it then runs on the query with learning off. scores.npy
     /// holds the Jaccard index of the two frames' winner cells (0…1). Descriptors only (no
@@ -209,6 +209,11 @@ enum Method {
         /// Columns tied with the k_max-th activity: include all (MATLAB) or truncate to k_max.
         #[arg(long, value_enum, default_value_t = McnTies::Include)]
         ties: McnTies,
+        /// The random projection of the codes: seeded Hadamard rotations (H·S·H·S·H·S, unit and
+        /// orthogonal projections in O(m log dim) per frame), or a dense Gaussian matrix with
+        /// unit rows (the authors' kind; 2·dim·m flops per frame, most of MCN's time at 4,096-d).
+        #[arg(long, value_enum, default_value_t = McnProjection::Hadamard)]
+        projection: McnProjection,
         /// Seed of the projection and of the network's random draws.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -480,6 +485,7 @@ fn real_main() -> Result<()> {
             max_active_columns,
             prob_additional_connection,
             ties,
+            projection,
             seed,
             common,
         } => (
@@ -494,6 +500,7 @@ fn real_main() -> Result<()> {
                     .max_active_columns(max_active_columns)
                     .prob_additional_connection(prob_additional_connection)
                     .ties(ties)
+                    .random_projection(projection)
                     .seed(seed),
             ),
             common,
