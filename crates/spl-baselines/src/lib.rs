@@ -65,6 +65,7 @@ pub mod quick;
 pub mod run;
 pub mod seqslam;
 mod validate;
+pub mod vpr;
 
 pub use able::{Able, AbleDistance, AbleParams};
 pub use delta::{delta_descriptors, DeltaDescriptors, DeltaParams};
@@ -78,3 +79,4 @@ pub use opr::{Opr, OprOutput, OprParams};
 pub use pairwise::{Metric, Pairwise, PairwiseParams};
 pub use pixel::{PixelFrontEnd, PixelParams};
 pub use seqslam::{SearchWindow, SeqSlam, SeqSlamParams};
+pub use vpr::{Vpr, VprParams};

@@ -153,12 +153,13 @@ struct Visited {
     parent: usize,
 }
 
+/// A frontier node (shared with [`crate::vpr`]'s search).
 #[derive(Clone, Copy)]
-struct Entry {
-    acc: f64,
-    seq: u64,
-    q: usize,
-    r: usize,
+pub(crate) struct Entry {
+    pub(crate) acc: f64,
+    pub(crate) seq: u64,
+    pub(crate) q: usize,
+    pub(crate) r: usize,
 }
 
 impl PartialEq for Entry {
@@ -187,7 +188,8 @@ struct Search {
     best: (usize, usize),
 }
 
-fn cost_of(sim: f32) -> f64 {
+/// The node cost of a similarity: `1/s`, `f64::MAX` below 1e-9.
+pub(crate) fn cost_of(sim: f32) -> f64 {
     let s = sim as f64;
     if s < 1e-9 {
         f64::MAX

@@ -30,6 +30,7 @@ use crate::{
 use crate::{Fusion, FusionParams};
 use crate::{Ism, IsmParams};
 use crate::{Mcn, McnParams};
+use crate::{Vpr, VprParams};
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -52,6 +53,7 @@ pub enum MethodSpec {
     Opr(OprParams),
     Ism(IsmParams),
     Mcn(McnParams),
+    Vpr(VprParams),
     /// The fusion filter, with the positions files of both traversals
     /// (one row per frame) when it is to read positions.
     Fusion {
@@ -119,6 +121,7 @@ enum Validated {
     Opr(Opr),
     Ism(Ism),
     Mcn(Mcn),
+    Vpr(Vpr),
     Fusion(Box<Fusion>, Option<(PathBuf, PathBuf)>),
 }
 
@@ -133,6 +136,7 @@ impl Validated {
             Validated::Opr(m) => m,
             Validated::Ism(m) => m,
             Validated::Mcn(m) => m,
+            Validated::Vpr(m) => m,
             Validated::Fusion(m, _) => m.as_ref(),
         }
     }
@@ -159,6 +163,8 @@ impl MethodSpec {
             // One dynamic programme over the matrix (about 1 s at 3,576 × 3,576); no progress.
             MethodSpec::Ism(p) => Validated::Ism(p.check()?),
             MethodSpec::Mcn(p) => Validated::Mcn(with_progress!(p.check()?)),
+            // A lazy search like OPR's (hashing when lost); no progress.
+            MethodSpec::Vpr(p) => Validated::Vpr(p.check()?),
             // A filter over the frames; about 1 ms a frame, no progress.
             MethodSpec::Fusion { params, positions } => {
                 Validated::Fusion(Box::new(params.check()?), positions.clone())
@@ -303,6 +309,11 @@ fn check_matrix_input(m: &Validated, kind: MatrixKind) -> spl_core::Result<()> {
             "mcn",
             "MCN encodes descriptors (sLSBH) and learns their sequence; it cannot run on a precomputed matrix",
         )),
+        (Validated::Vpr(_), _) => Err(crate::validate::param(
+            "method",
+            "vpr",
+            "VPR relocalises by hashing the binarised descriptors; it cannot run on a precomputed matrix",
+        )),
         (Validated::Fusion(..), _) => Err(crate::validate::param(
             "method",
             "fusion",
@@ -339,7 +350,7 @@ fn run_on_matrix(
             MatrixKind::Similarity => i.match_similarity(d.view()),
             MatrixKind::Difference => i.match_cost(d.view()),
         },
-        Validated::Delta(_) | Validated::Mcn(_) | Validated::Fusion(..) => {
+        Validated::Delta(_) | Validated::Mcn(_) | Validated::Vpr(_) | Validated::Fusion(..) => {
             unreachable!("rejected by check_matrix_input")
         }
     }
@@ -491,7 +502,7 @@ fn confidence_meaning(m: &Validated) -> &'static str {
         Validated::SeqSlam(_) | Validated::Hmm(_) => {
             "1 − OpenSeqSLAM's ratio (best / best outside ±r_window/2); higher = more confident"
         }
-        Validated::Opr(_) => {
+        Validated::Opr(_) | Validated::Vpr(_) => {
             "−cost (−1/similarity) of the matched node; below −non_match_cost it is 'hidden'"
         }
         Validated::Ism(_) => {

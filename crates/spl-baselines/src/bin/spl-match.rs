@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_baselines::run::{run, MatchInputs, MatrixKind, MethodSpec, RunConfig};
 use spl_baselines::FusionParams;
+use spl_baselines::VprParams;
 use spl_baselines::{
     AbleDistance, AbleParams, DeltaParams, Difference, HmmParams, Metric, OprOutput, OprParams,
     PairwiseParams, PixelParams, SearchWindow, SeqSlamParams,
@@ -144,6 +145,41 @@ enum Method {
         /// Node cost above which a match is 'hidden' (non-matching).
         #[arg(long, default_value_t = 6.0)]
         non_match_cost: f64,
+        /// Final best path (the reference app's output) or online hypotheses.
+        #[arg(long, value_enum, default_value_t = OprOutput::FinalPath)]
+        output: OprOutput,
+        #[command(flatten)]
+        common: Common,
+    },
+    /// VPR (Vysotska & Stachniss 2017): OPR's lazy search that relocalises by hashing when lost,
+    /// as the authors' vpr_relocalization code does (its "dimensions hashing").
+    ///
+    /// At the first query, and after the last --lost-window nodes of the best path were more
+    /// than --lost-ratio hidden (node cost above --non-match-cost), the search restarts from the
+    /// cheapest of the reference frames the query's binarised descriptor votes for (inverted
+    /// index, idf weights, votes within the top --candidate-fraction of their range). Node cost
+    /// 1/cosine similarity. matches.csv and scores.npy as OPR's (confidence −cost; scores
+    /// −accumulated cost, −inf where the search never went; accumulated costs restart at each
+    /// relocalisation). Descriptors only (no --matrix).
+    Vpr {
+        /// Reference places reachable either side per query frame.
+        #[arg(long, default_value_t = 5)]
+        fan_out: usize,
+        /// Expansion rate of the pruning heuristic.
+        #[arg(long, default_value_t = 0.7)]
+        expansion_rate: f64,
+        /// Node cost above which a node is 'hidden' (the reference's example config: 3.7).
+        #[arg(long, default_value_t = 3.7)]
+        non_match_cost: f64,
+        /// Path nodes looked at to decide whether the robot is lost.
+        #[arg(long, default_value_t = 5)]
+        lost_window: usize,
+        /// Lost when more than this fraction of the window is hidden.
+        #[arg(long, default_value_t = 0.8)]
+        lost_ratio: f64,
+        /// Relocalisation candidates: votes at least min + fraction·(max − min).
+        #[arg(long, default_value_t = 0.7)]
+        candidate_fraction: f64,
         /// Final best path (the reference app's output) or online hypotheses.
         #[arg(long, value_enum, default_value_t = OprOutput::FinalPath)]
         output: OprOutput,
@@ -457,6 +493,28 @@ fn real_main() -> Result<()> {
                     .fan_out(fan_out)
                     .expansion_rate(expansion_rate)
                     .non_match_cost(non_match_cost)
+                    .output(output),
+            ),
+            common,
+        ),
+        Method::Vpr {
+            fan_out,
+            expansion_rate,
+            non_match_cost,
+            lost_window,
+            lost_ratio,
+            candidate_fraction,
+            output,
+            common,
+        } => (
+            MethodSpec::Vpr(
+                VprParams::new()
+                    .fan_out(fan_out)
+                    .expansion_rate(expansion_rate)
+                    .non_match_cost(non_match_cost)
+                    .lost_window(lost_window)
+                    .lost_ratio(lost_ratio)
+                    .candidate_fraction(candidate_fraction)
                     .output(output),
             ),
             common,

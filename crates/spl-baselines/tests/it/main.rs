@@ -1,13 +1,14 @@
 //! The integration tests of `spl-baselines`, one binary (as ripgrep does):
 //! the real `spl-match` binary on small fixtures ([`cli`]), ISM against its
 //! authors' code ([`ism`]), MCN against the Python ports of its model
-//! ([`mcn`]) and the methods on real Nordland data from the offline mirror
+//! ([`mcn`]), VPR against its authors' C++ code ([`vpr`]) and the methods on real Nordland data from the offline mirror
 //! ([`nordland`]); the helpers they share are here.
 
 mod cli;
 mod ism;
 mod mcn;
 mod nordland;
+mod vpr;
 
 use std::process::{Command, Output};
 
