@@ -672,8 +672,8 @@ fn check_reproduction(
                 assert!(d.iter().all(|v| v.is_finite()), "{stage}/{f}: not finite");
             }
         }
-        if stage.ends_with("-opr") || stage.ends_with("-ism") {
-            // OPR and ISM report their best path through the graph, not
+        if stage.ends_with("-opr") || stage.ends_with("-ism") || stage.ends_with("-vpr") {
+            // OPR, ISM and VPR report their best path through the graph, not
             // each column's best node: only the structure is checked.
             let (scores, rows) = (
                 npy(&dir.join("scores.npy")),
@@ -909,6 +909,7 @@ fn spl_run_on_two_image_folders_writes_its_report() {
             "OPR",
             "ISM",
             "MCN",
+            "VPR",
             // No positions were given: the fusion filter on descriptors alone.
             "Fusion-descriptors-only"
         ]
@@ -1038,7 +1039,7 @@ fn spl_run_on_two_image_folders_writes_its_report() {
     eprintln!("second spl run: {:.1} s", t1.elapsed().as_secs_f64());
     let second = std::fs::read_to_string(out.join("second/REPORT.md")).unwrap();
     let statuses = stage_statuses(&second);
-    assert_eq!(statuses.len(), 15, "{statuses:?}");
+    assert_eq!(statuses.len(), 16, "{statuses:?}");
     assert!(statuses.values().all(|s| s == "cached"), "{statuses:?}");
     assert_eq!(table(&second, "## Results"), Some(rows));
 }

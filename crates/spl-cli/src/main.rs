@@ -28,7 +28,8 @@ enum Cmd {
     /// Default (no network): Gardens Point with the given encoder weights —
     /// descriptors of day_left, day_right, night_right; SPL, the DeepSeqSLAM
     /// baseline and the ablations trained on day_left and day_right; D-L→N-R,
-    /// D-R→D-L, D-R→N-R localised; pairwise, SeqSLAM, Delta, HMM, ABLE and OPR on
+    /// D-R→D-L, D-R→N-R localised; pairwise, SeqSLAM, Delta, HMM, ABLE, OPR, ISM,
+    /// VPR, MCN and the fusion filter on
     /// the same descriptors — and Nordland 64×32 summer→winter (pixel front-end),
     /// Table VI timing. When their data is present (data/README.md), the same
     /// NetVLAD pipeline also runs Nordland full-frame summer→fall, Oxford
@@ -45,7 +46,7 @@ enum Cmd {
     /// the reference (SPL, the DeepSeqSLAM baseline and the ablations when
     /// both sides have positions; SPL on descriptors alone otherwise),
     /// localises the query, runs every classical method (pairwise, SeqSLAM,
-    /// Delta Descriptors, HMM, ABLE, OPR) on the same descriptors, evaluates
+    /// Delta Descriptors, HMM, ABLE, OPR, ISM, VPR, MCN) on the same descriptors, evaluates
     /// them together and writes OUT/RUN/REPORT.md with the table, the
     /// precision-recall curves and the qualitative strip. Ground truth: query
     /// image j shows reference image j within --tolerance frames (default 2,

@@ -43,8 +43,9 @@ fn match_seconds(v: &Value) -> f64 {
 }
 
 /// Table VI on a real pair (`t`): SPL on the CPU (and CUDA when the
-/// libtorch in use has a GPU), SeqSLAM on the image folders and Delta
-/// Descriptors on the descriptors.
+/// libtorch in use has a GPU), SeqSLAM on the image folders, and Delta
+/// Descriptors, ISM, VPR, MCN (and the fusion filter when the reference has
+/// positions) on the descriptors.
 pub(crate) fn real(cache: &StageCache, s: &Settings, dir: &Path, t: &TimingInputs) -> Result<()> {
     let threads = cores().to_string();
     let frames = t.frames;
@@ -101,6 +102,27 @@ pub(crate) fn real(cache: &StageCache, s: &Settings, dir: &Path, t: &TimingInput
             &t.reference_descriptors,
             &t.query_descriptors,
             "delta transform + cosine matching (descriptor load excluded)",
+        ),
+        (
+            "ISM",
+            MatchArgs::Ism,
+            &t.reference_descriptors,
+            &t.query_descriptors,
+            "cosine similarity matrix + shortest path through the whole graph (descriptor load excluded)",
+        ),
+        (
+            "VPR",
+            MatchArgs::Vpr,
+            &t.reference_descriptors,
+            &t.query_descriptors,
+            "lazy search with node costs on demand + hashing at every relocalisation (descriptor load excluded)",
+        ),
+        (
+            "MCN",
+            MatchArgs::Mcn,
+            &t.reference_descriptors,
+            &t.query_descriptors,
+            "sLSBH codes + minicolumn network learnt on the reference, run on the query + Jaccard matrix (descriptor load excluded)",
         ),
     ]
     .into_iter()

@@ -249,6 +249,8 @@ pub enum MatchArgs {
     Ism,
     /// MCN (sLSBH codes into a minicolumn network), its defaults.
     Mcn,
+    /// VPR (OPR's search, relocalising by hashing when lost), its defaults.
+    Vpr,
     /// The fusion filter, its defaults; `positions`: the reference's and
     /// the query's positions files (none: descriptors only).
     Fusion {
@@ -268,6 +270,7 @@ impl MatchArgs {
             MatchArgs::Opr => "opr",
             MatchArgs::Ism => "ism",
             MatchArgs::Mcn => "mcn",
+            MatchArgs::Vpr => "vpr",
             MatchArgs::Fusion { .. } => "fusion",
         }
     }
@@ -317,7 +320,7 @@ impl MatchArgs {
                 a
             }
             MatchArgs::Able { length } => opt("--length", length.to_string()),
-            MatchArgs::Opr | MatchArgs::Ism | MatchArgs::Mcn => Vec::new(),
+            MatchArgs::Opr | MatchArgs::Ism | MatchArgs::Mcn | MatchArgs::Vpr => Vec::new(),
             MatchArgs::Fusion { positions } => match positions {
                 Some((r, q)) => vec![
                     "--reference-positions".into(),
@@ -635,6 +638,8 @@ mod tests {
         assert_eq!(MatchArgs::Ism.method(), "ism");
         assert!(MatchArgs::Mcn.to_args().is_empty());
         assert_eq!(MatchArgs::Mcn.method(), "mcn");
+        assert!(MatchArgs::Vpr.to_args().is_empty());
+        assert_eq!(MatchArgs::Vpr.method(), "vpr");
     }
 
     #[test]

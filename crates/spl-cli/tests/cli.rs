@@ -367,12 +367,12 @@ fn dry_run_plans_the_datasets_beyond_the_mirror_when_present() {
         assert!(stdout.contains(stage), "no {stage} in\n{stdout}");
     }
     for line in [
-        "experiment gp-dl-nr: Gardens Point D-L→N-R — 15 methods, ground truth ±3 frames",
-        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 15 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 15 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 15 methods, ground truth ±3 frames",
-        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 15 methods, ground truth within 20 m (positions)",
-        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 15 methods, ground truth within 20 m (positions)",
+        "experiment gp-dl-nr: Gardens Point D-L→N-R — 16 methods, ground truth ±3 frames",
+        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 16 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 16 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 16 methods, ground truth ±3 frames",
+        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 16 methods, ground truth within 20 m (positions)",
+        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 16 methods, ground truth within 20 m (positions)",
     ] {
         assert!(stdout.contains(line), "no `{line}` in\n{stdout}");
     }
@@ -624,13 +624,14 @@ fn spl_run_plans_what_the_inputs_allow() {
         "match-route-pairwise",
         "match-route-seqslam-sad-pixels",
         "match-route-opr",
+        "match-route-vpr",
         "eval-route",
     ] {
         assert!(out.contains(stage), "no {stage}: {out}");
     }
     assert!(!out.contains("train-route-reference-spl "), "{out}");
     assert!(
-        out.contains("experiment route: ref → qry — 11 methods, ground truth ±2 frames"),
+        out.contains("experiment route: ref → qry — 12 methods, ground truth ±2 frames"),
         "{out}"
     );
     assert!(
@@ -663,7 +664,7 @@ fn spl_run_plans_what_the_inputs_allow() {
     }
     // With positions on both sides the fusion filter reads them too.
     assert!(
-        out.contains("15 methods, ground truth within 5 m (positions)")
+        out.contains("16 methods, ground truth within 5 m (positions)")
             && out.contains("match-route-fusion "),
         "{out}"
     );

@@ -145,8 +145,9 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
         c("HMM", MatchArgs::Hmm { difference: Some(Distance::Cosine), length: tw }, Descriptors, format!("HMM/Viterbi on cosine distances, length {tw}"), false),
         c("ABLE", MatchArgs::Able { length: tw }, Descriptors, format!("ABLE, Hamming of mean-binarised concatenations, length {tw}"), true),
         c("OPR", MatchArgs::Opr, Descriptors, "OPR lazy graph search, defaults".into(), false),
-        c("ISM", MatchArgs::Ism, Descriptors, "ISM shortest path through the data-association graph, cost 1/cosine, fan-out 5, non-matching cost 6 (its authors' demo)".into(), false),
-        c("MCN", MatchArgs::Mcn, Descriptors, "MCN: sLSBH codes (4,096 projections, s 0.25) into a minicolumn network learnt on the reference, Jaccard of winner cells; defaults of the RA-L model's port".into(), false),
+        c("ISM", MatchArgs::Ism, Descriptors, "ISM shortest path through the data-association graph, cost 1/cosine, fan-out 5, non-matching cost 6 (its authors' demo)".into(), true),
+        c("MCN", MatchArgs::Mcn, Descriptors, "MCN: sLSBH codes (4,096 projections by seeded Hadamard rotations, s 0.25) into a minicolumn network learnt on the reference, Jaccard of winner cells; defaults of the RA-L model's port".into(), true),
+        c("VPR", MatchArgs::Vpr, Descriptors, "VPR: OPR's lazy search relocalising by dimensions hashing when the last 5 path nodes are hidden (non-match cost 3.7); its authors' example config".into(), true),
     ]
     .into_iter()
     .chain(fusion_methods("the CNN descriptors"))

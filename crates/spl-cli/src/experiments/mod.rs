@@ -197,10 +197,6 @@ fn skipped(plan: &mut Plan, s: &Settings) {
             why: "not available offline; this run uses the offline default weights. To use them: download Patch-NetVLAD's `pitts_WPCA4096.pth.tar` (Hugging Face TobiasRobotics/Patch-NetVLAD, 1.13 GB), convert with `scripts/convert_torch_checkpoint.py pitts_WPCA4096.pth.tar models/built/patchnetvlad-pitts30k-wpca4096 --id patchnetvlad-pitts30k-wpca4096 --paper-weights`, then `spl reproduce --weights models/built/patchnetvlad-pitts30k-wpca4096.json`".into(),
         });
     }
-    plan.skipped.push(Skipped {
-        what: "Table IV method VPR (hashing relocalisation)".into(),
-        why: "not implemented in spl-baselines yet (its other Table IV methods — pairwise, ABLE, ISM, OPR, HMM, SeqSLAM, MCN, DD — are run)".into(),
-    });
     if s.tw_sweep.is_empty() {
         plan.skipped.push(Skipped {
             what: "Figure: AUC against TW (1…18)".into(),

@@ -43,7 +43,7 @@ pub(super) fn table_vi(o: &mut String, timings: &[Timed]) {
             t["threads"]
         );
     }
-    let _ = writeln!(o, "The paper's 3,577 frames are Nordland at 0.1 fps from frame 1; ours are the mirror's 3,576 (frames 10, 20, …). SeqSLAM here is the pixel front-end (2,048-d), SPL and DD run on 2,048-d pixel descriptors; the paper's SPL and DD ran on 4,096-d NetVLAD descriptors.\n");
+    let _ = writeln!(o, "The paper's 3,577 frames are Nordland at 0.1 fps from frame 1; ours are the mirror's 3,576 (frames 10, 20, …). SeqSLAM here is the pixel front-end (2,048-d), SPL and DD run on 2,048-d pixel descriptors; the paper's SPL and DD ran on 4,096-d NetVLAD descriptors. ISM, VPR and MCN are Table IV methods the paper did not time; they run on the same pixel descriptors.\n");
     let per_frame: Vec<String> = timings
         .iter()
         .flat_map(|(_, t)| t["rows"].as_array().cloned().unwrap_or_default())
