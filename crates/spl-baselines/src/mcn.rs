@@ -575,8 +575,25 @@ fn hadamard_signs(m: usize, dim: usize, seed: u64) -> Vec<Vec<f32>> {
 }
 
 /// In-place fast Walsh–Hadamard transform of `x` (length a power of two),
-/// unnormalised.
+/// unnormalised; 8-wide where the CPU has AVX2 (the same sums either way).
+#[allow(unsafe_code)]
 fn fwht(x: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { fwht_avx2(x) };
+    }
+    fwht_body(x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn fwht_avx2(x: &mut [f32]) {
+    fwht_body(x)
+}
+
+#[inline(always)]
+fn fwht_body(x: &mut [f32]) {
     let n = x.len();
     let mut h = 1;
     while h < n {
@@ -924,14 +941,77 @@ fn block_activity_masks_avx2(ff: &[u16], n_con: usize, masks: &[Vec<u32>], out: 
     }
 }
 
+/// [`block_activity_bytes`] for a group of [`GROUP`] frames with bit-sliced
+/// counters: each column's counts are 8 bit planes of 256 frames, and each
+/// connection adds its 256-frame mask by a ripple-carry over the planes (16
+/// vector operations for 256 frames, against 5 per 32 frames spreading masks
+/// to bytes); the planes are spread to byte counts once per column.
+/// Needs `n_con ≤ 255` (8 planes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(unsafe_code)]
+fn group_activity_sliced_avx2(ff: &[u16], n_con: usize, wide: &[[u64; 4]], out: &mut [u16]) {
+    use std::arch::x86_64::*;
+    assert!(
+        n_con <= u8::MAX as usize,
+        "8 bit planes hold 255 connections"
+    );
+    let spread = _mm256_setr_epi8(
+        0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 2, 2, 2, 2, 2, 2, 2, 2, 3, 3, 3, 3, 3, 3,
+        3, 3,
+    );
+    let bit = _mm256_set1_epi64x(0x8040_2010_0804_0201u64 as i64);
+    for (col, o) in ff.chunks_exact(n_con).zip(out.chunks_exact_mut(GROUP)) {
+        let mut planes = [_mm256_setzero_si256(); 8];
+        for &b in col {
+            let m = &wide[b as usize];
+            // SAFETY: `m` holds 4 u64 = 32 bytes.
+            let mut carry = unsafe { _mm256_loadu_si256(m.as_ptr() as *const __m256i) };
+            for p in planes.iter_mut() {
+                let next = _mm256_and_si256(*p, carry);
+                *p = _mm256_xor_si256(*p, carry);
+                carry = next;
+            }
+        }
+        let mut words = [[0u32; 8]; 8];
+        for (w, p) in words.iter_mut().zip(&planes) {
+            // SAFETY: `w` holds 8 u32 = 32 bytes.
+            unsafe { _mm256_storeu_si256(w.as_mut_ptr() as *mut __m256i, *p) };
+        }
+        for (k, o) in o.chunks_exact_mut(LANES).enumerate() {
+            let mut acc = _mm256_setzero_si256();
+            for (i, w) in words.iter().enumerate() {
+                let v = _mm256_set1_epi32(w[k] as i32);
+                let set =
+                    _mm256_cmpeq_epi8(_mm256_and_si256(_mm256_shuffle_epi8(v, spread), bit), bit);
+                acc = _mm256_or_si256(acc, _mm256_and_si256(set, _mm256_set1_epi8(1 << i)));
+            }
+            let lo = _mm256_cvtepu8_epi16(_mm256_castsi256_si128(acc));
+            let hi = _mm256_cvtepu8_epi16(_mm256_extracti128_si256(acc, 1));
+            // SAFETY: `o` holds LANES = 32 u16 = 64 bytes.
+            unsafe {
+                _mm256_storeu_si256(o.as_mut_ptr() as *mut __m256i, lo);
+                _mm256_storeu_si256(o.as_mut_ptr().add(16) as *mut __m256i, hi);
+            }
+        }
+    }
+}
+
 /// Frames by bit, one table per block of [`LANES`] frames, for
 /// [`block_activity`].
 enum Tables {
     /// Bit masks (AVX2 CPUs).
     Masks(Vec<Vec<u32>>),
+    /// 256-frame bit masks for the bit-sliced counters (AVX2 CPUs, at most
+    /// 255 connections): `wide[b]` bit `j` is bit `b` of frame `j` of the
+    /// group of [`GROUP`] frames.
+    Wide(Vec<[u64; 4]>),
     /// Byte lanes.
     Bytes(Vec<Vec<u8>>),
 }
+
+/// Frames of a query group for [`Tables::Wide`].
+const GROUP: usize = 8 * LANES;
 
 const _: () = assert!(LANES == 32, "the bit-lane kernel holds a block in a u32");
 
@@ -983,9 +1063,31 @@ impl Tables {
         )
     }
 
+    /// Whether the bit-sliced kernel runs here: an AVX2 CPU and at most 255
+    /// connections per column.
+    fn sliced_ok(n_con: usize) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return n_con <= u8::MAX as usize;
+        }
+        false
+    }
+
+    /// The frames of up to [`GROUP`] frames as 256-bit masks.
+    fn wide(codes: &Codes, frames: std::ops::Range<usize>) -> Self {
+        let mut wide = vec![[0u64; 4]; codes.bits];
+        for (j, t) in frames.take(GROUP).enumerate() {
+            for b in codes.ones(t) {
+                wide[b as usize][j / 64] |= 1 << (j % 64);
+            }
+        }
+        Tables::Wide(wide)
+    }
+
     fn blocks(&self) -> usize {
         match self {
             Tables::Masks(m) => m.len(),
+            Tables::Wide(_) => GROUP / LANES,
             Tables::Bytes(t) => t.len(),
         }
     }
@@ -1000,8 +1102,11 @@ fn block_activity(ff: &[u16], n_con: usize, tables: &Tables, out: &mut [u16]) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: masks are only built when the CPU has AVX2 (`Tables::new`).
         Tables::Masks(m) => unsafe { block_activity_masks_avx2(ff, n_con, m, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as for the masks (`Mcn::run_codes` builds them on AVX2 CPUs only).
+        Tables::Wide(w) => unsafe { group_activity_sliced_avx2(ff, n_con, w, out) },
         #[cfg(not(target_arch = "x86_64"))]
-        Tables::Masks(_) => unreachable!("masks are built on x86_64 only"),
+        Tables::Masks(_) | Tables::Wide(_) => unreachable!("masks are built on x86_64 only"),
         Tables::Bytes(t) => block_activity_bytes(ff, n_con, t, out),
     }
 }
@@ -1043,8 +1148,8 @@ fn activities_with(ff: &[u16], n_con: usize, tables: Tables) -> Block {
 impl Block {
     /// Per frame `j`, `(activity, column)` of the columns that can be among the
     /// `k` most active of those with activity ≥ `min[j]`: every such column is
-    /// there, in column order, with others below the k-th activity ([`choose`]
-    /// picks exactly). One pass, in parallel over column chunks: each chunk
+    /// there (in no particular order), with others below the k-th activity
+    /// ([`choose`] picks exactly). One pass, in parallel over column chunks: each chunk
     /// keeps the columns at or above a floor per frame, which starts at
     /// `min[j]` and, whenever 2k are kept, rises to the k-th highest activity
     /// kept (never above the k-th highest of all columns).
@@ -1086,7 +1191,6 @@ impl Block {
                                 floor[j] = kth.0 as u32;
                                 let f = floor[j];
                                 list.retain(|x| x.0 as u32 >= f);
-                                list.sort_unstable_by_key(|x| x.1);
                             }
                         }
                     }
@@ -1293,26 +1397,36 @@ impl Mcn {
         }
         // Inference: the active columns of every query frame (independent of
         // the state), then the cell logic in order.
-        let groups: Vec<usize> = (0..query.frames()).step_by(LANES).collect();
-        let actives: Vec<Vec<Vec<u32>>> = groups
-            .par_iter()
-            .map(|&t0| {
-                let t1 = (t0 + LANES).min(query.frames());
-                let block = activities(&net.ff, n_con, query, t0..t1);
-                let mut min = vec![u32::MAX; block.lanes];
-                min[..t1 - t0].fill(0);
-                let out = block
-                    .candidates(&min, k)
-                    .into_iter()
-                    .take(t1 - t0)
-                    .map(|c| choose(c, k, p.ties))
-                    .collect();
-                if let Some(pr) = &self.progress {
-                    pr.add(t1 - t0);
-                }
-                out
-            })
-            .collect();
+        // On AVX2 CPUs the query goes in groups of 256 frames through the
+        // bit-sliced kernel (one group at a time, parallel over columns).
+        let sliced = Tables::sliced_ok(n_con);
+        let step = if sliced { GROUP } else { LANES };
+        let groups: Vec<usize> = (0..query.frames()).step_by(step).collect();
+        let one_group = |&t0: &usize| -> Vec<Vec<u32>> {
+            let t1 = (t0 + step).min(query.frames());
+            let block = if sliced {
+                activities_with(&net.ff, n_con, Tables::wide(query, t0..t1))
+            } else {
+                activities(&net.ff, n_con, query, t0..t1)
+            };
+            let mut min = vec![u32::MAX; block.lanes];
+            min[..t1 - t0].fill(0);
+            let out = block
+                .candidates(&min, k)
+                .into_iter()
+                .take(t1 - t0)
+                .map(|c| choose(c, k, p.ties))
+                .collect();
+            if let Some(pr) = &self.progress {
+                pr.add(t1 - t0);
+            }
+            out
+        };
+        let actives: Vec<Vec<Vec<u32>>> = if sliced {
+            groups.iter().map(one_group).collect()
+        } else {
+            groups.par_iter().map(one_group).collect()
+        };
         net.reset_state();
         let mut query_winners = Vec::with_capacity(query.frames());
         for active in actives.iter().flatten() {
@@ -1577,6 +1691,50 @@ mod tests {
                             "{name}, n_con {n_con}, column {c}, frame {j}"
                         );
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bit_sliced_group_activities_equal_per_frame_counts() {
+        if !Tables::sliced_ok(255) {
+            eprintln!("no AVX2: the bit-sliced kernel does not run on this CPU");
+            return;
+        }
+        let x = Array2::from_shape_fn((300, 16), |(i, j)| {
+            (splitmix_mix((i * 16 + j) as u64 + 99) >> 40) as f32 - 8.0e6
+        });
+        let p = gaussian_projection(128, 16, 2);
+        let codes = slsbh(x.view(), p.view(), 0.25).unwrap();
+        let mut rng = McnRng::new(8);
+        // A full group and a partial one; 255 connections fill all 8 planes.
+        // Columns 0 and 1 connect only to bit 0 and 1 (counts of 0 or n_con: the
+        // top planes), the others at random.
+        for (frames, n_con) in [(3..3 + GROUP, 200usize), (250..300, 255), (0..GROUP, 1)] {
+            let ff: Vec<u16> = (0..9 * n_con)
+                .map(|i| match i / n_con {
+                    c @ (0 | 1) => c as u16,
+                    _ => rng.below(256) as u16,
+                })
+                .collect();
+            let block = activities_with(&ff, n_con, Tables::wide(&codes, frames.clone()));
+            assert_eq!(block.lanes, GROUP);
+            for c in 0..9 {
+                for j in 0..GROUP {
+                    let want = if j < frames.len() {
+                        column_activity(
+                            &ff[c * n_con..(c + 1) * n_con],
+                            codes.row(frames.start + j),
+                        )
+                    } else {
+                        0
+                    };
+                    assert_eq!(
+                        block.act[c * GROUP + j],
+                        want,
+                        "n_con {n_con}, column {c}, frame {j}"
+                    );
                 }
             }
         }
