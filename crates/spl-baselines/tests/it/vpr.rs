@@ -26,6 +26,15 @@ fn read_f32(name: &str) -> Array2<f32> {
     spl_core::npy::read_f32_2d(&fixtures().join(format!("{name}.npy"))).unwrap()
 }
 
+/// A JSON list of indices.
+fn ids(v: &Value) -> Vec<usize> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect()
+}
+
 /// `[[q, r, real], …]` as triples.
 fn triples(v: &Value) -> Vec<(usize, usize, bool)> {
     v.as_array()
@@ -70,22 +79,14 @@ fn paths_hypotheses_and_relocalizations_equal_the_reference_code() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|r| {
-                let c = r["candidates"].as_array().unwrap();
-                (
-                    r["query"].as_u64().unwrap() as usize,
-                    c.iter().map(|v| v.as_u64().unwrap() as usize).collect(),
-                )
-            })
+            .map(|r| (r["query"].as_u64().unwrap() as usize, ids(&r["candidates"])))
             .collect();
         assert_eq!(trace.relocalizations, want, "{case}: relocalisations");
-        let lost: Vec<usize> = doc["lost_after"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap() as usize)
-            .collect();
-        assert_eq!(trace.lost_after, lost, "{case}: lost after");
+        assert_eq!(
+            trace.lost_after,
+            ids(&doc["lost_after"]),
+            "{case}: lost after"
+        );
         // The online hypotheses and the final path, with real / hidden.
         let online = triples(&doc["online"]);
         let got: Vec<(usize, usize)> = online.iter().map(|&(q, r, _)| (q, r)).collect();
@@ -127,12 +128,7 @@ fn relocalization_costs_equal_the_reference_code() {
         let query = read_f32(&format!("{case}_query"));
         for r in doc["relocalizations"].as_array().unwrap() {
             let q = r["query"].as_u64().unwrap() as usize;
-            let cands: Vec<usize> = r["candidates"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|v| v.as_u64().unwrap() as usize)
-                .collect();
+            let cands = ids(&r["candidates"]);
             assert_eq!(hashing.candidates(query.row(q)), cands, "{case} query {q}");
             for (c, want) in cands.iter().zip(r["costs"].as_array().unwrap()) {
                 let s = unit(reference.row(*c)).dot(&unit(query.row(q)));
