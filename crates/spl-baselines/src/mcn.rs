@@ -207,9 +207,10 @@ impl McnParams {
     }
 
     /// Activity (fraction of connections on set bits) a column must exceed to be
-    /// active while learning, in [0, 1]. Default 0.75 (`minColActivity = 0.75`,
-    /// `Rick0514/VPR_SMCN`, whose `eval_desc.py` notes 0.65 as the paper's value
-    /// for NetVLAD and 0.75 for AlexNet).
+    /// active while learning, in [0, 1]. Default 0.75 (`minColActivity = 0.75`
+    /// in `Rick0514/VPR_SMCN`'s `main/check_MCN.py`; its
+    /// `experiments/cp3_4/ex_3_4.py` notes 0.65 as the paper's value for
+    /// NetVLAD and 0.75 for AlexNet).
     pub fn min_column_activity(mut self, a: f64) -> Self {
         self.min_column_activity = a;
         self
