@@ -93,10 +93,12 @@
 //! fast transforms per frame. The network's column activities dominate: every
 //! frame is compared with every column (`N_columns · connections_per_column`
 //! look-ups per frame), with up to `columns_per_pattern` new columns per
-//! reference frame. They are computed for blocks of 32 frames at once (on AVX2
-//! CPUs each connection adds a 32-frame bit mask to 32 byte counters), in
-//! parallel over columns; a single pass per block then keeps, per frame, only
-//! the columns that can be among the most active. The cell logic is sequential
+//! reference frame. They are computed for blocks of frames at once, in
+//! parallel over columns: on AVX2 CPUs (and at most 255 connections) 256
+//! frames a block in bit-sliced counters, each connection adding a 256-frame
+//! mask; otherwise 32 frames a block. A column made within a learning block is
+//! scored on the whole block when it is made. A single pass per block then
+//! keeps, per frame, only the columns that can be among the most active. The cell logic is sequential
 //! and cheap once the learned `(column, target)` pairs are kept per column.
 
 use crate::difference::Progress;
@@ -1131,18 +1133,18 @@ struct Block {
 /// Activities of all columns of `ff` on frames `frames` of `codes` (one or
 /// more blocks of [`LANES`]), in one pass over the columns, in parallel.
 fn activities(ff: &[u16], n_con: usize, codes: &Codes, frames: std::ops::Range<usize>) -> Block {
-    activities_with(ff, n_con, Tables::new(codes, frames))
+    activities_with(ff, n_con, &Tables::new(codes, frames))
 }
 
 /// [`activities`] on given tables.
-fn activities_with(ff: &[u16], n_con: usize, tables: Tables) -> Block {
+fn activities_with(ff: &[u16], n_con: usize, tables: &Tables) -> Block {
     let columns = ff.len() / n_con;
     let lanes = tables.blocks() * LANES;
     let mut act = vec![0u16; columns * lanes];
     let chunk = chunk_columns(columns);
     act.par_chunks_mut(chunk * lanes)
         .zip(ff.par_chunks(chunk * n_con))
-        .for_each(|(o, f)| block_activity(f, n_con, &tables, o));
+        .for_each(|(o, f)| block_activity(f, n_con, tables, o));
     Block { act, lanes }
 }
 
@@ -1216,7 +1218,8 @@ fn min_activity(n_con: usize, threshold: f64) -> u32 {
         .unwrap_or(n_con + 1) as u32
 }
 
-/// Activity of one column on one frame's bit set.
+/// Activity of one column on one frame's bit set (the tests' reference).
+#[cfg(test)]
 fn column_activity(ff: &[u16], row: &[u64]) -> u16 {
     ff.iter()
         .map(|&b| ((row[b as usize / 64] >> (b % 64)) & 1) as u16)
@@ -1359,22 +1362,33 @@ impl Mcn {
         let mut reference_winners = Vec::with_capacity(reference.frames());
         let k = p.max_active_columns;
         let min_learning = min_activity(n_con, p.min_column_activity);
-        for t0 in (0..reference.frames()).step_by(LANES) {
-            let t1 = (t0 + LANES).min(reference.frames());
+        // Blocks of 256 frames through the bit-sliced kernel on AVX2 CPUs, of
+        // 32 otherwise.
+        let sliced = Tables::sliced_ok(n_con);
+        let step = if sliced { GROUP } else { LANES };
+        for t0 in (0..reference.frames()).step_by(step) {
+            let t1 = (t0 + step).min(reference.frames());
             // The older columns over the threshold, for every frame of the
-            // block (few: the threshold is high); columns made within the block
-            // are scored frame by frame below.
+            // block (few: the threshold is high). A column made within the
+            // block is scored on all the block's frames when it is made.
             let known = net.columns;
-            let block = activities(&net.ff, n_con, reference, t0..t1);
-            let mut min = vec![u32::MAX; block.lanes];
+            let tables = if sliced {
+                Tables::wide(reference, t0..t1)
+            } else {
+                Tables::new(reference, t0..t1)
+            };
+            let block = activities_with(&net.ff, n_con, &tables);
+            let lanes = block.lanes;
+            let mut min = vec![u32::MAX; lanes];
             min[..t1 - t0].fill(min_learning);
             let mut candidates = block.candidates(&min, k);
             drop(block);
+            let mut fresh: Vec<u16> = Vec::new();
             for t in t0..t1 {
-                let row = reference.row(t);
-                let mut c = std::mem::take(&mut candidates[t - t0]);
+                let j = t - t0;
+                let mut c = std::mem::take(&mut candidates[j]);
                 for col in known..net.columns {
-                    let a = column_activity(&net.ff[col * n_con..(col + 1) * n_con], row);
+                    let a = fresh[(col - known) * lanes + j];
                     if a as u32 >= min_learning {
                         c.push((a, col as u32));
                     }
@@ -1384,10 +1398,14 @@ impl Mcn {
                 let missing = p.columns_per_pattern.saturating_sub(active.len());
                 if missing > 0 {
                     let ones = reference.ones(t);
+                    let first = net.columns;
                     for _ in 0..missing {
                         let c = net.new_column(&ones);
                         active.push(c);
                     }
+                    let at = fresh.len();
+                    fresh.resize(at + missing * lanes, 0);
+                    block_activity(&net.ff[first * n_con..], n_con, &tables, &mut fresh[at..]);
                 }
                 net.step(&active, true);
                 reference_winners.push(net.winners.clone());
@@ -1400,13 +1418,11 @@ impl Mcn {
         // the state), then the cell logic in order.
         // On AVX2 CPUs the query goes in groups of 256 frames through the
         // bit-sliced kernel (one group at a time, parallel over columns).
-        let sliced = Tables::sliced_ok(n_con);
-        let step = if sliced { GROUP } else { LANES };
         let groups: Vec<usize> = (0..query.frames()).step_by(step).collect();
         let one_group = |&t0: &usize| -> Vec<Vec<u32>> {
             let t1 = (t0 + step).min(query.frames());
             let block = if sliced {
-                activities_with(&net.ff, n_con, Tables::wide(query, t0..t1))
+                activities_with(&net.ff, n_con, &Tables::wide(query, t0..t1))
             } else {
                 activities(&net.ff, n_con, query, t0..t1)
             };
@@ -1677,7 +1693,7 @@ mod tests {
         for n_con in [200usize, 300] {
             let ff: Vec<u16> = (0..7 * n_con).map(|_| rng.below(256) as u16).collect();
             for (name, make) in &kernels {
-                let block = activities_with(&ff, n_con, make(&codes, frames.clone()));
+                let block = activities_with(&ff, n_con, &make(&codes, frames.clone()));
                 assert_eq!(block.lanes, 2 * LANES);
                 for c in 0..7 {
                     for j in 0..block.lanes {
@@ -1719,7 +1735,7 @@ mod tests {
                     _ => rng.below(256) as u16,
                 })
                 .collect();
-            let block = activities_with(&ff, n_con, Tables::wide(&codes, frames.clone()));
+            let block = activities_with(&ff, n_con, &Tables::wide(&codes, frames.clone()));
             assert_eq!(block.lanes, GROUP);
             for c in 0..9 {
                 for j in 0..GROUP {
