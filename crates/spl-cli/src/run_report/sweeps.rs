@@ -142,11 +142,7 @@ fn fusion_verdict(sw: &Sweep, reports: &[(f64, Option<Report>)], fused: &str, t:
             .iter()
             .filter(|(l, k)| k.is_spl() && l == "SPL")
             .find_map(|(l, _)| auc_at(r, l, t));
-        let classical = sw
-            .classical
-            .iter()
-            .filter_map(|c| auc_at(r, c, t).map(|v| (v, c.as_str())))
-            .max_by(|a, b| a.0.total_cmp(&b.0));
+        let classical = best_classical(sw, r, t);
         let (target, what) = match (spl, classical) {
             (Some(s), Some((c, _))) if s >= c => (s, "SPL".to_string()),
             (_, Some((c, name))) => (c, name.to_string()),
@@ -178,6 +174,18 @@ fn fusion_verdict(sw: &Sweep, reports: &[(f64, Option<Report>)], fused: &str, t:
     }
 }
 
+/// The best classical method of a level at ±`t` frames: its AUC and label.
+/// The fusion filter's own rows (`Fusion-descriptors-only`, not in the
+/// paper) are sweep references too, but not classical methods: they are
+/// left out, so "the best classical method" is one of the paper's.
+fn best_classical<'a>(sw: &'a Sweep, r: &Report, t: usize) -> Option<(f64, &'a str)> {
+    sw.classical
+        .iter()
+        .filter(|c| !sw.fusion.iter().any(|f| c.starts_with(f.as_str())))
+        .filter_map(|c| auc_at(r, c, t).map(|v| (v, c.as_str())))
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 /// The first level at which `learned` is no better than the best classical
 /// method at ±`t` frames, with both numbers; `None` when it beats it at
 /// every level.
@@ -189,11 +197,7 @@ fn verdict(
 ) -> Option<String> {
     for (level, r) in reports {
         let Some(r) = r else { continue };
-        let best = sw
-            .classical
-            .iter()
-            .filter_map(|c| auc_at(r, c, t).map(|v| (v, c)))
-            .max_by(|a, b| a.0.total_cmp(&b.0));
+        let best = best_classical(sw, r, t);
         if let (Some(v), Some((b, c))) = (auc_at(r, learned, t), best) {
             if v <= b {
                 return Some(format!(
@@ -364,6 +368,44 @@ mod tests {
             g.contains("noise = 0: +0.0") && g.contains("noise = 5: +100.0"),
             "{g}"
         );
+    }
+
+    /// The fusion filter on descriptors alone is a sweep reference, but
+    /// "the best classical method" of both verdicts is one of the paper's.
+    #[test]
+    fn the_fusion_filter_is_not_a_classical_method() {
+        let spl = MethodKind::Learned {
+            arch: Arch::Spl,
+            inputs: LearnedInputs::Both,
+            augmented: false,
+        };
+        let mut sw = super::super::fixtures::sweep(&[("SPL", spl)]);
+        sw.classical = vec!["ABLE".into(), "Fusion-descriptors-only".into()];
+        sw.fusion = vec!["Fusion".into()];
+        let row = [
+            ("SPL", 15),
+            ("ABLE", 10),
+            ("Fusion-descriptors-only", 18),
+            ("Fusion", 14),
+        ];
+        let reports = vec![
+            (0.0, Some(report(&row))),
+            (
+                5.0,
+                Some(report(&[
+                    ("SPL", 9),
+                    ("ABLE", 10),
+                    ("Fusion-descriptors-only", 18),
+                    ("Fusion", 12),
+                ])),
+            ),
+        ];
+        let v = verdict(&sw, &reports, "SPL", 2).expect("SPL falls below ABLE");
+        assert!(v.contains("noise = 5") && v.contains("ABLE"), "{v}");
+        assert!(!v.contains("Fusion"), "{v}");
+        let f = fusion_verdict(&sw, &reports, "Fusion", 2);
+        assert!(f.contains("noise = 0:") && f.contains("against SPL"), "{f}");
+        assert!(!f.contains("noise = 5"), "{f}");
     }
 
     #[test]
