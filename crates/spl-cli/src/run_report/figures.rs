@@ -3,6 +3,7 @@
 
 use super::draw::{self, Chart, Failure, Figure};
 use super::format::{copy_figure, method, Evaluated, Timed};
+use crate::graph::MethodKind;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -46,9 +47,33 @@ pub(super) fn experiments(o: &mut String, all: &[Evaluated], run_dir: &Path) {
         }
         let _ = writeln!(o, "Methods:\n");
         for m in &e.methods {
-            let _ = writeln!(o, "- **{}**: {}", m.label, m.description);
+            let trained = match m.kind {
+                MethodKind::Learned { .. } => training_outcome(&m.dir.join("run.json")),
+                MethodKind::Classical(_) => String::new(),
+            };
+            let _ = writeln!(o, "- **{}**: {}{trained}", m.label, m.description);
         }
         let _ = writeln!(o);
+    }
+}
+
+/// How far a learned model trained, from its localisation's `run.json`
+/// (the checkpoint's epochs and last epoch): `"; 25 epochs, training top-1
+/// 0.931 (loss 0.253)"`, or what is missing.
+fn training_outcome(run_json: &Path) -> String {
+    let v: Option<serde_json::Value> = std::fs::read(run_json)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let ck = v.as_ref().map(|v| &v["checkpoint"]);
+    let epochs = ck.and_then(|c| c["epochs_done"].as_u64());
+    let last = ck.map(|c| &c["last_epoch"]);
+    let top1 = last.and_then(|l| l["top1"].as_f64());
+    let loss = last.and_then(|l| l["loss"].as_f64());
+    match (epochs, top1, loss) {
+        (Some(e), Some(t), Some(l)) => {
+            format!("; {e} epochs, training top-1 {t:.3} (loss {l:.3}) at the last")
+        }
+        _ => format!("; training outcome not recorded in {}", run_json.display()),
     }
 }
 
@@ -148,6 +173,24 @@ mod tests {
                 json!({ "rows": [{ "method": "SPL", "frames": 35768, "device": "cpu", "seconds": 60.0 }]}),
             ),
         ]
+    }
+
+    /// A learned model's line says how far it trained, from the checkpoint
+    /// its localisation records; a missing record is said, not guessed.
+    #[test]
+    fn a_learned_model_says_how_far_it_trained() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run.json");
+        let v = json!({ "checkpoint": { "epochs_done": 25,
+            "last_epoch": { "epoch": 25, "loss": 0.2533, "top1": 0.93131, "lr": 0.003 } } });
+        std::fs::write(&run, v.to_string()).unwrap();
+        assert_eq!(
+            training_outcome(&run),
+            "; 25 epochs, training top-1 0.931 (loss 0.253) at the last"
+        );
+        std::fs::write(&run, json!({ "checkpoint": {} }).to_string()).unwrap();
+        assert!(training_outcome(&run).contains("not recorded"));
+        assert!(training_outcome(&tmp.path().join("absent.json")).contains("not recorded"));
     }
 
     fn nordland() -> Vec<Evaluated> {
