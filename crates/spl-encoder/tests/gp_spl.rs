@@ -141,6 +141,7 @@ impl Trained {
             adam: AdamParams::default(),
             plateau: PlateauParams::default(),
             batch_size: None,
+            batch_block: None,
             seed: SEED,
             checkpoint_every: 0,
             engine: Engine::Fast,

@@ -79,6 +79,14 @@ pub struct TrainParams {
     pub plateau: PlateauParams,
     /// Windows per batch; `None` = all windows in one batch (the paper's setting).
     pub batch_size: Option<usize>,
+    /// With mini-batches: shuffle runs of this many consecutive windows
+    /// instead of single windows (`None` or 1: single windows). Consecutive
+    /// windows share all but one frame, so a batch of runs reads far fewer
+    /// frames and the per-frame input products cost that much less; the run
+    /// boundaries move by a random offset every epoch. Left out of the JSON
+    /// records when off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub batch_block: Option<usize>,
     /// Seed for initial weights and batch order.
     pub seed: u64,
     /// Write `checkpoint/` every this many epochs (0 = only at the end).
@@ -104,6 +112,7 @@ impl Default for TrainParams {
             adam: AdamParams::default(),
             plateau: PlateauParams::default(),
             batch_size: None,
+            batch_block: None,
             seed: 0,
             checkpoint_every: 50,
             engine: Engine::Fast,
@@ -154,6 +163,25 @@ impl TrainParams {
                 0,
                 "must be at least 1 (omit it for full batch)",
             ));
+        }
+        if let Some(r) = self.batch_block {
+            if r == 0 {
+                return Err(Error::param("batch_block", 0, "must be at least 1"));
+            }
+            if r > 1 && self.batch_size.is_none() {
+                return Err(Error::param(
+                    "batch_block",
+                    r,
+                    "needs mini-batches (--batch-size): a full batch already reads every frame once",
+                ));
+            }
+            if r > 1 && self.augment.speed.is_some() {
+                return Err(Error::param(
+                    "batch_block",
+                    r,
+                    "cannot be combined with --augment-speed (its resampled windows are not runs of frames)",
+                ));
+            }
         }
         self.augment.check()
     }
@@ -343,8 +371,11 @@ impl Trainer {
                 count: places,
             }],
             Some(bs) => {
-                let mut order: Vec<i64> = (0..places as i64).collect();
-                order.shuffle(&mut batch_rng());
+                let mut rng = batch_rng();
+                let run = self.params.batch_block.unwrap_or(1).clamp(1, bs);
+                let mut runs = window_runs(places, run, &mut rng);
+                runs.shuffle(&mut rng);
+                let order: Vec<i64> = runs.into_iter().flatten().collect();
                 order
                     .chunks(bs)
                     .map(|c| Windows::Starts(c.to_vec()))
@@ -941,6 +972,24 @@ fn diff_into(
     }
 }
 
+/// The window starts `0 .. places` cut into runs of `run` consecutive
+/// windows, the first run shortened by a random offset so that the cuts move
+/// from epoch to epoch (`run` = 1: one window per run, and `rng` untouched,
+/// so the order is the single-window shuffle's).
+fn window_runs(places: usize, run: usize, rng: &mut impl rand::Rng) -> Vec<Vec<i64>> {
+    let offset = if run > 1 { rng.gen_range(0..run) } else { 0 };
+    let mut runs = Vec::with_capacity(places / run + 2);
+    let mut start = 0;
+    let mut end = if offset == 0 { run } else { offset };
+    while start < places {
+        let e = end.min(places);
+        runs.push((start as i64..e as i64).collect());
+        start = e;
+        end = e + run;
+    }
+    runs
+}
+
 /// The `spl-train` option behind a fingerprint path.
 fn fingerprint_label(path: &str) -> String {
     let flag = match path {
@@ -962,6 +1011,7 @@ fn fingerprint_label(path: &str) -> String {
         "params.plateau.min_lr" => "--min-lr",
         "params.plateau.maximize" => "--monitor (true: top1, false: loss)",
         "params.batch_size" => "--batch-size",
+        "params.batch_block" => "--batch-block",
         "params.seed" => "--seed",
         "params.engine" => "--engine",
         "params.stop_at_top1" => "--stop-at-top1",
@@ -1013,6 +1063,68 @@ mod tests {
     use super::*;
     use crate::config::{Arch, Inputs};
     use serde_json::json;
+
+    #[test]
+    fn window_runs_cover_every_window_once_with_moving_cuts() {
+        let mut firsts = std::collections::BTreeSet::new();
+        for seed in 0..20 {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+            let runs = window_runs(53, 8, &mut rng);
+            let flat: Vec<i64> = runs.iter().flatten().copied().collect();
+            assert_eq!(flat, (0..53).collect::<Vec<_>>(), "seed {seed}");
+            for r in &runs {
+                assert!(!r.is_empty() && r.len() <= 8, "seed {seed}: {r:?}");
+                assert!(r.windows(2).all(|p| p[1] == p[0] + 1), "seed {seed}: {r:?}");
+            }
+            // every run but the first and the last is a full one
+            assert!(runs[1..runs.len() - 1].iter().all(|r| r.len() == 8));
+            firsts.insert(runs[0].len());
+        }
+        assert!(firsts.len() > 3, "the cut did not move: {firsts:?}");
+    }
+
+    #[test]
+    fn single_window_runs_keep_the_plain_shuffle() {
+        let shuffled = |run: usize| {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+            let mut runs = window_runs(40, run, &mut rng);
+            runs.shuffle(&mut rng);
+            runs.into_iter().flatten().collect::<Vec<i64>>()
+        };
+        let mut plain: Vec<i64> = (0..40).collect();
+        plain.shuffle(&mut rand::rngs::StdRng::seed_from_u64(7));
+        assert_eq!(shuffled(1), plain);
+        let runs = shuffled(4);
+        assert_ne!(runs, plain);
+        let mut sorted = runs.clone();
+        sorted.sort();
+        assert_eq!(sorted, (0..40).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn batch_runs_need_mini_batches_and_plain_windows() {
+        let mut p = TrainParams {
+            batch_block: Some(8),
+            ..Default::default()
+        };
+        let e = p.check(100).unwrap_err().to_string();
+        assert!(
+            e.contains("batch_block") && e.contains("--batch-size"),
+            "{e}"
+        );
+        p.batch_size = Some(16);
+        p.check(100).unwrap();
+        p.batch_block = Some(0);
+        assert!(p
+            .check(100)
+            .unwrap_err()
+            .to_string()
+            .contains("batch_block"));
+        p.batch_block = Some(4);
+        p.augment.speed = Some([0.5, 2.0]);
+        let e = p.check(100).unwrap_err().to_string();
+        assert!(e.contains("--augment-speed"), "{e}");
+    }
 
     #[test]
     fn fingerprint_differences_name_each_field_with_both_values() {

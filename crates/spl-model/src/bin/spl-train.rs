@@ -92,6 +92,14 @@ struct Args {
     /// Windows per batch (default: all windows in one batch).
     #[arg(long)]
     batch_size: Option<usize>,
+    /// With --batch-size: shuffle runs of this many consecutive windows
+    /// instead of single windows (e.g. 8). Consecutive windows share all but
+    /// one frame, so each batch reads about RUN times fewer frames and its
+    /// per-frame input products (most of an epoch with 4,096-d descriptors)
+    /// cost that much less; the runs' boundaries move every epoch.
+    /// Default: single windows.
+    #[arg(long, value_name = "RUN")]
+    batch_block: Option<usize>,
     /// Seed for weights and batch order.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -251,6 +259,7 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
             ..Default::default()
         },
         batch_size: a.batch_size,
+        batch_block: a.batch_block,
         seed: a.seed,
         checkpoint_every: a.checkpoint_every,
         engine: a.engine,

@@ -139,6 +139,7 @@ fn run(
         adam: AdamParams::default(),
         plateau: PlateauParams::default(),
         batch_size: None,
+        batch_block: None,
         seed: 0,
         checkpoint_every: 0,
         engine: Engine::Fast,
