@@ -124,10 +124,33 @@ pub struct CheckpointMeta {
     pub training: serde_json::Value,
     /// Last epoch's loss, top-1 and learning rate, if trained.
     pub last_epoch: Option<serde_json::Value>,
+    /// How the finished network names its own reference windows (written
+    /// at the end of training; absent from intermediate checkpoints and from
+    /// sidecars written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fit: Option<Fit>,
     /// Versions.
     pub versions: Versions,
     /// The runtime that trained it (device, threads, …).
     pub runtime: serde_json::Value,
+}
+
+/// The trained network on its own reference windows, one forward pass
+/// without updates and without augmentation: what the training top-1 of the
+/// last epoch (measured before each batch's update) converges to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fit {
+    /// Windows (classes).
+    pub windows: usize,
+    /// Fraction of them whose arg-max is their own class.
+    pub top1: f64,
+    /// Windows over whose TW frames the position does not change at all (a
+    /// robot standing still): one place seen several times, which only the
+    /// images (people, traffic) tell apart. `None` without positions.
+    pub still_windows: Option<usize>,
+    /// Top-1 over the other windows (`None` without positions or when every
+    /// window is still).
+    pub top1_moving: Option<f64>,
 }
 
 /// The weights and sidecar paths for a checkpoint given as a folder (its

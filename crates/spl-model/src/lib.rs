@@ -35,7 +35,7 @@ pub mod windows;
 
 pub use augment::Augment;
 pub use bptt::{StepGrads, Workspace};
-pub use checkpoint::{CheckpointMeta, Preprocess, Trained};
+pub use checkpoint::{CheckpointMeta, Fit, Preprocess, Trained};
 pub use config::{Arch, Config, Inputs};
 pub use error::{Error, Result};
 pub use localize::{score_traversal, ScoreKind, StreamMatch, Streamer};

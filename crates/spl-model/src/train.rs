@@ -30,7 +30,7 @@
 
 use crate::augment::{self, Augment, Stream};
 use crate::bptt::Workspace;
-use crate::checkpoint::{self, CheckpointMeta, Preprocess, Versions};
+use crate::checkpoint::{self, CheckpointMeta, Fit, Preprocess, Versions};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::network::{Frames, Model, Windows};
@@ -509,6 +509,68 @@ impl Trainer {
         Some((frames.select(&sel), local))
     }
 
+    /// The network on its own reference windows as they are (no update, no
+    /// augmentation), in chunks of consecutive windows: see [`Fit`].
+    pub fn fit(&mut self) -> Fit {
+        self.fit_in_chunks(256)
+    }
+
+    fn fit_in_chunks(&mut self, chunk: usize) -> Fit {
+        let _no_grad = tch::no_grad_guard();
+        let tw = self.params.tw;
+        let places = self.labels.size()[0] as usize;
+        let mut own = Vec::with_capacity(places);
+        let mut first = 0;
+        while first < places {
+            let count = chunk.min(places - first);
+            let sub = self.frames.narrow(first, count + tw - 1);
+            let w = Windows::Range { first: 0, count };
+            let logits = match self.params.engine {
+                Engine::Reference => self.model.forward_reference(&sub, &w, tw),
+                _ => match self.model.forward_inference(&sub, &w, tw, &mut self.ws) {
+                    Some(l) => l,
+                    None => self.model.forward(&sub, &w, tw),
+                },
+            };
+            let hit = logits
+                .argmax(1, false)
+                .eq_tensor(&self.labels.narrow(0, first as i64, count as i64))
+                .to_device(Device::Cpu);
+            own.extend(Vec::<bool>::try_from(&hit).expect("a bool vector"));
+            first += count;
+        }
+        let top1 = own.iter().filter(|&&h| h).count() as f64 / places.max(1) as f64;
+        let still = self.frames.positions.as_ref().map(|p| {
+            let p = p.to_device(Device::Cpu).to_kind(Kind::Float).contiguous();
+            let v = Vec::<f32>::try_from(p.view(-1)).expect("a float vector");
+            let d = v.len() / self.frames.n.max(1);
+            let row = |f: usize| &v[f * d..(f + 1) * d];
+            (0..places)
+                .map(|k| (k + 1..k + tw).all(|f| row(f) == row(k)))
+                .collect::<Vec<bool>>()
+        });
+        let (still_windows, top1_moving) = match still {
+            Some(s) => {
+                let moving: Vec<bool> = own
+                    .iter()
+                    .zip(&s)
+                    .filter(|(_, &st)| !st)
+                    .map(|(&h, _)| h)
+                    .collect();
+                let rate = (!moving.is_empty())
+                    .then(|| moving.iter().filter(|&&h| h).count() as f64 / moving.len() as f64);
+                (Some(places - moving.len()), rate)
+            }
+            None => (None, None),
+        };
+        Fit {
+            windows: places,
+            top1,
+            still_windows,
+            top1_moving,
+        }
+    }
+
     /// Trains one epoch and steps the scheduler.
     pub fn epoch(&mut self) -> EpochLog {
         let t0 = Instant::now();
@@ -832,7 +894,7 @@ impl TrainRun {
                 .collect();
         }
         training["resumed_from_epoch"] = serde_json::json!(self.resume.then_some(trainer.epoch));
-        let meta_at = |t: &Trainer, last: Option<&EpochLog>| CheckpointMeta {
+        let meta_at = |t: &Trainer, last: Option<&EpochLog>, fit: Option<Fit>| CheckpointMeta {
             format: checkpoint::FORMAT.into(),
             config: cfg.clone(),
             tw: self.params.tw,
@@ -842,6 +904,7 @@ impl TrainRun {
             epochs_done: t.epoch,
             training: training.clone(),
             last_epoch: last.map(|e| serde_json::to_value(e).expect("serialisable")),
+            fit,
             versions: Versions::current(runtime),
             runtime: serde_json::to_value(runtime).expect("serialisable"),
         };
@@ -858,10 +921,15 @@ impl TrainRun {
             let every = self.params.checkpoint_every;
             if every > 0 && trainer.epoch % every == 0 && trainer.epoch < self.params.epochs {
                 write_log(&log_path, &log)?;
-                trainer.save_state(&ckdir, &meta_at(&trainer, log.last()), fingerprint.clone())?;
+                trainer.save_state(
+                    &ckdir,
+                    &meta_at(&trainer, log.last(), None),
+                    fingerprint.clone(),
+                )?;
             }
         }
-        let meta = meta_at(&trainer, log.last());
+        let fit = trainer.fit();
+        let meta = meta_at(&trainer, log.last(), Some(fit));
         write_log(&log_path, &log)?;
         trainer.save_state(&ckdir, &meta, fingerprint)?;
         checkpoint::save(&dir.join("model"), &trainer.vs, &meta)?;
@@ -1204,5 +1272,65 @@ mod tests {
             "{e}"
         );
         assert!(train(1e-3).iter().all(|r| r.is_ok()));
+    }
+
+    #[test]
+    fn the_fit_counts_still_windows_and_scores_the_others_apart() {
+        let (n, d, tw) = (20usize, 6i64, 3usize);
+        let o = (Kind::Float, Device::Cpu);
+        tch::manual_seed(2);
+        let pos = Tensor::randn([n as i64, 2], o) * 10.0;
+        // frames 5..=9 at one position: windows 5, 6 and 7 never move
+        let stop = pos.get(5).copy();
+        for f in 6..=9 {
+            pos.get(f).copy_(&stop);
+        }
+        let cfg = Config {
+            arch: Arch::Spl,
+            inputs: Inputs::Both,
+            descriptor_dim: d as usize,
+            hidden: 8,
+            n_places: n - tw + 1,
+        };
+        let frames = Frames {
+            descriptors: Some(Tensor::randn([n as i64, d], o)),
+            positions: Some(pos),
+            n,
+        };
+        let params = TrainParams {
+            tw,
+            adam: AdamParams {
+                lr: 1e-2,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut t = Trainer::new(cfg, params, frames, Device::Cpu).unwrap();
+        for _ in 0..15 {
+            t.epoch();
+        }
+        let fit = t.fit_in_chunks(4);
+        assert_eq!(t.fit_in_chunks(1000), fit, "chunking changed the fit");
+        assert_eq!((fit.windows, fit.still_windows), (18, Some(3)));
+        // the same from one plain forward pass over every window
+        let logits = t.model.forward(
+            &t.frames,
+            &Windows::Range {
+                first: 0,
+                count: 18,
+            },
+            tw,
+        );
+        let hits: Vec<bool> = Vec::try_from(logits.argmax(1, false).eq_tensor(&t.labels)).unwrap();
+        let rate = |ks: &mut dyn Iterator<Item = usize>| {
+            let v: Vec<bool> = ks.map(|k| hits[k]).collect();
+            v.iter().filter(|&&h| h).count() as f64 / v.len() as f64
+        };
+        assert_eq!(fit.top1, rate(&mut (0..18)));
+        assert_eq!(
+            fit.top1_moving,
+            Some(rate(&mut (0..18).filter(|k| !(5..=7).contains(k))))
+        );
+        assert!(fit.top1 > 0.0, "{fit:?}");
     }
 }

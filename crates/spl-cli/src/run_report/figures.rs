@@ -59,7 +59,9 @@ pub(super) fn experiments(o: &mut String, all: &[Evaluated], run_dir: &Path) {
 
 /// How far a learned model trained, from its localisation's `run.json`
 /// (the checkpoint's epochs and last epoch): `"; 25 epochs, training top-1
-/// 0.931 (loss 0.253)"`, or what is missing.
+/// 0.931 (loss 0.253)"`, then, where spl-train recorded it, the finished
+/// network's top-1 on its own windows, with and without those in which the
+/// position stands still; or what is missing.
 fn training_outcome(run_json: &Path) -> String {
     let v: Option<serde_json::Value> = std::fs::read(run_json)
         .ok()
@@ -69,12 +71,24 @@ fn training_outcome(run_json: &Path) -> String {
     let last = ck.map(|c| &c["last_epoch"]);
     let top1 = last.and_then(|l| l["top1"].as_f64());
     let loss = last.and_then(|l| l["loss"].as_f64());
-    match (epochs, top1, loss) {
+    let mut out = match (epochs, top1, loss) {
         (Some(e), Some(t), Some(l)) => {
             format!("; {e} epochs, training top-1 {t:.3} (loss {l:.3}) at the last")
         }
-        _ => format!("; training outcome not recorded in {}", run_json.display()),
+        _ => return format!("; training outcome not recorded in {}", run_json.display()),
+    };
+    let fit = ck.map(|c| &c["fit"]);
+    if let Some(t) = fit.and_then(|f| f["top1"].as_f64()) {
+        out.push_str(&format!("; top-1 {t:.3} on its own windows once trained"));
+        let still = fit.and_then(|f| f["still_windows"].as_u64());
+        let moving = fit.and_then(|f| f["top1_moving"].as_f64());
+        if let (Some(s), Some(m)) = (still, moving) {
+            out.push_str(&format!(
+                ", {m:.3} without the {s} in which the position stands still"
+            ));
+        }
     }
+    out
 }
 
 /// The points of the latency figure, `method,latency_s,auc` lines: the CPU
@@ -187,6 +201,16 @@ mod tests {
         assert_eq!(
             training_outcome(&run),
             "; 25 epochs, training top-1 0.931 (loss 0.253) at the last"
+        );
+        std::fs::write(&run, json!({ "checkpoint": {} }).to_string()).unwrap();
+        let v = json!({ "checkpoint": { "epochs_done": 25,
+            "last_epoch": { "epoch": 25, "loss": 0.2533, "top1": 0.93131, "lr": 0.003 },
+            "fit": { "windows": 3567, "top1": 0.94953, "still_windows": 247, "top1_moving": 0.99458 } } });
+        std::fs::write(&run, v.to_string()).unwrap();
+        assert_eq!(
+            training_outcome(&run),
+            "; 25 epochs, training top-1 0.931 (loss 0.253) at the last; top-1 0.950 on its own \
+             windows once trained, 0.995 without the 247 in which the position stands still"
         );
         std::fs::write(&run, json!({ "checkpoint": {} }).to_string()).unwrap();
         assert!(training_outcome(&run).contains("not recorded"));

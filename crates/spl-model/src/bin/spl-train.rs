@@ -331,5 +331,24 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
         meta.config.n_places,
         a.out.join("model.json").display()
     );
+    if let Some(f) = &meta.fit {
+        eprintln!("{}", describe_fit(f));
+    }
     Ok(())
+}
+
+/// One line on how the trained network names its own windows.
+fn describe_fit(f: &spl_model::Fit) -> String {
+    let mut s = format!(
+        "on its own {} windows after training: top-1 {:.4}",
+        f.windows, f.top1
+    );
+    if let (Some(still), Some(moving)) = (f.still_windows, f.top1_moving) {
+        s.push_str(&format!(
+            "; {moving:.4} on the {} whose positions change ({still} windows stand still: \
+             one place each, told apart by their images alone)",
+            f.windows - still
+        ));
+    }
+    s
 }
