@@ -13,7 +13,7 @@
 
 use crate::graph::{Action, MethodKind, MethodRef, Output, Phase, Planned};
 use crate::stage::{Stage, StageCache};
-use crate::tools::{EvalArgs, MatchArgs, ToolHashes};
+use crate::tools::{EvalArgs, LearnedInputs, MatchArgs, ToolHashes};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -272,7 +272,43 @@ pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned
                 },
             );
             let mut methods = Vec::new();
+            // Where only positions change, a model that reads none localises
+            // as on the unperturbed query: that one localisation stands for
+            // every level.
+            let unperturbed = (!kind.resamples).then(|| {
+                let tag = format!("{}-unperturbed", base.id);
+                let args = kind.args(0.0);
+                let st = cache.stage(
+                    &format!("perturb-{tag}"),
+                    json!({"tool": tools.perturb, "query": base.query.key, "positions": base.positions.1, "args": args}),
+                );
+                push(
+                    &mut stages,
+                    Planned {
+                        stage: st.clone(),
+                        action: Action::Perturb {
+                            descriptors: base.query.file.clone(),
+                            positions: base.positions.0.clone(),
+                            args,
+                        },
+                        phase: Phase::TrainingAndClassical,
+                        cost: 1.0,
+                    },
+                );
+                (tag, st)
+            });
             for m in &base.learned {
+                let reads_positions = !matches!(
+                    m.kind,
+                    MethodKind::Learned {
+                        inputs: LearnedInputs::Descriptors,
+                        ..
+                    }
+                );
+                let (tag, pst) = match &unperturbed {
+                    Some((t, p)) if !reads_positions => (t, p),
+                    _ => (&tag, &pst),
+                };
                 let st = cache.stage(
                     &format!("localize-{tag}-{}", m.label.to_lowercase()),
                     json!({"tool": tools.localize, "model": m.train.key, "query": pst.key}),
@@ -451,6 +487,67 @@ mod tests {
                 SPEED_LEVELS.to_vec(),
             ),
         }
+    }
+
+    /// Noise and drift change only positions: a model on descriptors alone
+    /// is localised once, on the unperturbed query, for every such level,
+    /// and again on every resampled query.
+    #[test]
+    fn a_model_that_reads_no_positions_is_localised_once_for_position_levels() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cache = StageCache::new(tmp.path().into(), tmp.path().join("cache"));
+        let tools = ToolHashes {
+            perturb: "p".into(),
+            localize: "l".into(),
+            ..ToolHashes::default()
+        };
+        let mut b = base(&cache);
+        let mut descriptors_only = b.learned[0].clone();
+        descriptors_only.label = "SPL-descriptors-only".into();
+        descriptors_only.train = cache.stage("train-d", json!({"a": 2}));
+        descriptors_only.kind = MethodKind::Learned {
+            arch: crate::tools::Arch::Spl,
+            inputs: LearnedInputs::Descriptors,
+            augmented: false,
+        };
+        b.learned.push(descriptors_only);
+        let (stages, sweeps) = plan(&cache, &tools, &b);
+        let localize = |label: &str| {
+            stages
+                .iter()
+                .filter(|p| p.stage.name.starts_with("localize-") && p.stage.name.ends_with(label))
+                .map(|p| p.stage.name.clone())
+                .collect::<Vec<_>>()
+        };
+        let speed_levels = SPEED_LEVELS.len();
+        let both = localize("-spl");
+        let alone = localize("-spl-descriptors-only");
+        assert_eq!(alone.len(), 1 + speed_levels, "{alone:?}");
+        assert!(alone.contains(&"localize-x-unperturbed-spl-descriptors-only".to_string()));
+        assert!(both.len() > alone.len(), "{both:?}");
+        // every evaluation of a position level reads that one localisation
+        let once = &stages
+            .iter()
+            .find(|p| p.stage.name == "localize-x-unperturbed-spl-descriptors-only")
+            .unwrap()
+            .stage
+            .dir;
+        let mut levels = 0;
+        for sw in sweeps.iter().filter(|sw| !sw.kind.resamples) {
+            for (_, eval) in &sw.points {
+                let p = stages.iter().find(|p| p.stage.key == eval.key).unwrap();
+                let Action::Evaluate { methods, .. } = &p.action else {
+                    panic!("{} is not an evaluation", p.stage.name)
+                };
+                let (_, dir) = methods
+                    .iter()
+                    .find(|(label, _)| label == "SPL-descriptors-only")
+                    .expect("evaluated");
+                assert_eq!(dir, once, "{}", p.stage.name);
+                levels += 1;
+            }
+        }
+        assert!(levels > 2);
     }
 
     #[test]
