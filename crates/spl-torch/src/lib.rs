@@ -1,13 +1,15 @@
 //! libtorch set-up shared by every spl crate that runs a network.
 //!
-//! It owns three things a binary must do before its first tensor operation:
-//! load the CUDA backend when the libtorch in use has one ([`cuda`]), flush
-//! denormal floats to zero ([`flush_denormals`]; SPEC §9 measured a 20×
-//! slower backward pass without it), and turn the user's `--device
+//! It owns what a binary must do before its first tensor operation: load the
+//! CUDA backend when the libtorch in use has one ([`cuda`]), flush denormal
+//! floats to zero ([`flush_denormals`]; SPEC §9 measured a 20× slower
+//! backward pass without it), keep freed memory for reuse
+//! ([`alloc::keep_freed_memory`]), and turn the user's `--device
 //! auto|cpu|cuda` into a [`tch::Device`] ([`select_device`]). It also reports
 //! the versions and the CPU's instruction sets ([`cpu`]) a run record needs.
 //! It must not know about images, datasets or models.
 
+pub mod alloc;
 pub mod cpu;
 pub mod cuda;
 
@@ -38,6 +40,9 @@ pub struct Runtime {
     /// Whether denormal floats are flushed to zero on this thread (and the
     /// worker threads it starts).
     pub flush_denormals: bool,
+    /// Whether glibc keeps freed blocks for reuse instead of unmapping them
+    /// ([`alloc::keep_freed_memory`]).
+    pub keeps_freed_memory: bool,
     /// libtorch intra-op threads.
     pub threads: i32,
     /// The tch crate's version.
@@ -59,6 +64,7 @@ pub fn init(
     threads: Option<usize>,
 ) -> Result<(tch::Device, Runtime), String> {
     check_threads(threads)?;
+    let kept = alloc::keep_freed_memory();
     let flushed = flush_denormals();
     let cuda_loaded = match choice {
         DeviceChoice::Cpu => false,
@@ -80,6 +86,7 @@ pub fn init(
             0
         },
         flush_denormals: flushed,
+        keeps_freed_memory: kept,
         threads: tch::get_num_threads(),
         tch_version: TCH_VERSION,
         libtorch_version: libtorch_version(),
