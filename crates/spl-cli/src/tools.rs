@@ -104,6 +104,9 @@ pub struct TrainArgs {
 pub struct Schedule {
     /// `--batch-size` (None: all windows, the paper's full batch).
     pub batch: Option<usize>,
+    /// `--batch-block`: mini-batches shuffled as runs of this many
+    /// consecutive windows (None: single windows; written only with `batch`).
+    pub batch_block: Option<usize>,
     /// `--lr` (None: Adam lr 1e-3).
     pub lr: Option<f64>,
     /// `--position-weight` (None: w = 500). Written only for the models that
@@ -117,6 +120,7 @@ impl Schedule {
     /// The paper's: full batch, lr 1e-3, w = 500, a fixed number of epochs.
     pub const PAPER: Schedule = Schedule {
         batch: None,
+        batch_block: None,
         lr: None,
         position_weight: None,
         stop_at_top1: None,
@@ -130,9 +134,12 @@ impl Schedule {
             Some(t) => format!("up to {epochs}, stopping once training top-1 reaches {t}"),
             None => epochs.to_string(),
         };
-        out.push_str(&match self.batch {
-            Some(b) => format!(", mini-batches of {b} windows"),
-            None => ", full batch (all windows)".into(),
+        out.push_str(&match (self.batch, self.batch_block.filter(|&r| r > 1)) {
+            (Some(b), Some(r)) => {
+                format!(", mini-batches of {b} windows (shuffled in runs of {r} consecutive)")
+            }
+            (Some(b), None) => format!(", mini-batches of {b} windows"),
+            (None, _) => ", full batch (all windows)".into(),
         });
         out.push_str(&format!(", Adam lr {:e}", self.lr.unwrap_or(1e-3)));
         out
@@ -186,6 +193,9 @@ impl TrainArgs {
         let sc = &self.schedule;
         if let Some(b) = sc.batch {
             a.extend(["--batch-size".into(), b.to_string()]);
+            if let Some(r) = sc.batch_block.filter(|&r| r > 1) {
+                a.extend(["--batch-block".into(), r.to_string()]);
+            }
         }
         if let Some(lr) = sc.lr {
             a.extend(["--lr".into(), lr.to_string()]);
@@ -535,6 +545,7 @@ mod tests {
     fn a_schedule_writes_its_options_and_the_weight_only_where_positions_are_read() {
         let schedule = Schedule {
             batch: Some(64),
+            batch_block: Some(8),
             lr: Some(0.003),
             position_weight: Some(5.0),
             stop_at_top1: Some(0.99),
@@ -545,7 +556,7 @@ mod tests {
             t.to_args()[8..].to_vec()
         };
         let words = |s: &str| s.split(' ').map(String::from).collect::<Vec<_>>();
-        let common = "--seed 0 --batch-size 64 --lr 0.003";
+        let common = "--seed 0 --batch-size 64 --batch-block 8 --lr 0.003";
         assert_eq!(
             tail(LearnedInputs::Both),
             words(&format!("{common} --position-weight 5 --stop-at-top1 0.99"))
@@ -556,8 +567,19 @@ mod tests {
         );
         assert_eq!(
             schedule.describe("30 epochs"),
-            "up to 30 epochs, stopping once training top-1 reaches 0.99, mini-batches of 64 windows, Adam lr 3e-3"
+            "up to 30 epochs, stopping once training top-1 reaches 0.99, mini-batches of 64 windows \
+             (shuffled in runs of 8 consecutive), Adam lr 3e-3"
         );
+        let single = Schedule {
+            batch_block: Some(1),
+            ..schedule
+        };
+        let mut t = TrainArgs::model(Arch::Spl, LearnedInputs::Both, 10, 30);
+        t.schedule = single;
+        assert!(!t.to_args().contains(&"--batch-block".to_string()));
+        assert!(single
+            .describe("1 epoch")
+            .ends_with("mini-batches of 64 windows, Adam lr 3e-3"));
         assert_eq!(
             Schedule::PAPER.describe("50 epochs"),
             "50 epochs, full batch (all windows), Adam lr 1e-3"
