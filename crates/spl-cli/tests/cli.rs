@@ -184,7 +184,9 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         // positions (issues 7, 15).
         "perturb-nordland-summer-winter-noise-5 ",
         "localize-nordland-summer-winter-drift-0.5-spl-positions-only",
-        "localize-nordland-summer-winter-noise-20-spl-descriptors-only",
+        // descriptors alone: one localisation for every noise and drift level
+        "localize-nordland-summer-winter-unperturbed-spl-descriptors-only",
+        "localize-nordland-summer-winter-speed-2-spl-descriptors-only",
         "perturb-nordland-summer-winter-noise-500 ",
         "match-nordland-summer-winter-speed-2-dd",
         "eval-nordland-summer-winter-speed-0.5 ",
@@ -213,6 +215,8 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         "match-nordland-summer-winter-own-gps-pairwise",
         "match-nordland-summer-winter-own-gps-fusion-descriptors-only",
         "localize-nordland-summer-winter-own-gps-spl-descriptors-only",
+        "localize-nordland-summer-winter-noise-20-spl-descriptors-only",
+        "localize-nordland-summer-winter-drift-0.5-spl-descriptors-only",
         "train-nordland-winter",
     ] {
         assert!(!out.contains(absent), "{absent} in\n{out}");
