@@ -82,7 +82,7 @@ fn training_outcome(run_json: &Path) -> String {
         out.push_str(&format!("; top-1 {t:.3} on its own windows once trained"));
         let still = fit.and_then(|f| f["still_windows"].as_u64());
         let moving = fit.and_then(|f| f["top1_moving"].as_f64());
-        if let (Some(s), Some(m)) = (still, moving) {
+        if let (Some(s @ 1..), Some(m)) = (still, moving) {
             out.push_str(&format!(
                 ", {m:.3} without the {s} in which the position stands still"
             ));
@@ -211,6 +211,16 @@ mod tests {
             training_outcome(&run),
             "; 25 epochs, training top-1 0.931 (loss 0.253) at the last; top-1 0.950 on its own \
              windows once trained, 0.995 without the 247 in which the position stands still"
+        );
+        // a route on which the position never stands still says only the top-1
+        let v = json!({ "checkpoint": { "epochs_done": 50,
+            "last_epoch": { "epoch": 50, "loss": 0.598, "top1": 0.984, "lr": 0.001 },
+            "fit": { "windows": 191, "top1": 0.974, "still_windows": 0, "top1_moving": 0.974 } } });
+        std::fs::write(&run, v.to_string()).unwrap();
+        assert!(
+            training_outcome(&run).ends_with("; top-1 0.974 on its own windows once trained"),
+            "{}",
+            training_outcome(&run)
         );
         std::fs::write(&run, json!({ "checkpoint": {} }).to_string()).unwrap();
         assert!(training_outcome(&run).contains("not recorded"));
