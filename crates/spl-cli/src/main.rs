@@ -9,7 +9,7 @@ use std::path::PathBuf;
 // Nordland's training schedule, chosen by measurement
 // (docs/results/nordland-training.md).
 const NORDLAND_BATCH: usize = 64;
-const NORDLAND_BATCH_BLOCK: usize = 8;
+const NORDLAND_BATCH_BLOCK: usize = 1;
 const NORDLAND_LR: f64 = 3e-3;
 const NORDLAND_POSITION_WEIGHT: f64 = 30.0;
 const NORDLAND_STOP_AT_TOP1: f64 = 0.99;
@@ -167,17 +167,17 @@ struct ReproduceArgs {
     #[arg(long, default_value_t = 200)]
     gp_epochs: usize,
     /// Training epochs on Nordland, at most (with the default mini-batches, lr and position weight
-    /// SPL names 0.99 of the windows in which the train moves after 30; the paper's full-batch
-    /// schedule needs thousands: docs/results/nordland-training.md).
-    #[arg(long, default_value_t = 30)]
+    /// SPL and BL name 0.99 of the windows in which the train moves after 25; the paper's
+    /// full-batch schedule needs thousands: docs/results/nordland-training.md).
+    #[arg(long, default_value_t = 25)]
     nordland_epochs: usize,
     /// Windows per mini-batch on Nordland (0 = all windows, the paper's full batch). Mini-batches
     /// cost more per epoch: the per-frame input products are shared only within a batch.
     #[arg(long, default_value_t = NORDLAND_BATCH)]
     nordland_batch: usize,
     /// Shuffle Nordland's mini-batches in runs of this many consecutive windows (0 or 1 = single
-    /// windows). Consecutive windows share all but one frame, so an epoch costs about half as
-    /// much; per epoch the runs train a little less far (docs/results/nordland-training.md).
+    /// windows, the default). Runs of 8 make an epoch of SPL 1.85× cheaper but cost winter AUC,
+    /// most of all for SPL-positions-only (docs/results/nordland-training.md).
     #[arg(long, default_value_t = NORDLAND_BATCH_BLOCK)]
     nordland_batch_block: usize,
     /// Adam learning rate on Nordland (paper: 1e-3).
