@@ -253,37 +253,18 @@ pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned
             } else {
                 format!("{}-{}-{}", base.id, kind.key, level)
             };
-            let args = kind.args(level);
-            let pst = cache.stage(
-                &format!("perturb-{tag}"),
-                json!({"tool": tools.perturb, "query": base.query.key, "positions": base.positions.1, "args": args}),
-            );
-            push(
-                &mut stages,
-                Planned {
-                    stage: pst.clone(),
-                    action: Action::Perturb {
-                        descriptors: base.query.file.clone(),
-                        positions: base.positions.0.clone(),
-                        args,
-                    },
-                    phase: Phase::TrainingAndClassical,
-                    cost: 1.0,
-                },
-            );
-            let mut methods = Vec::new();
-            // Where only positions change, a model that reads none localises
-            // as on the unperturbed query: that one localisation stands for
-            // every level.
-            let unperturbed = (!kind.resamples).then(|| {
-                let tag = format!("{}-unperturbed", base.id);
-                let args = kind.args(0.0);
+            // The perturbed query of a level, planned once.
+            let perturbed = |stages: &mut Vec<Planned>,
+                             push: &mut dyn FnMut(&mut Vec<Planned>, Planned),
+                             tag: &str,
+                             level: f64| {
+                let args = kind.args(level);
                 let st = cache.stage(
                     &format!("perturb-{tag}"),
                     json!({"tool": tools.perturb, "query": base.query.key, "positions": base.positions.1, "args": args}),
                 );
                 push(
-                    &mut stages,
+                    stages,
                     Planned {
                         stage: st.clone(),
                         action: Action::Perturb {
@@ -295,6 +276,16 @@ pub fn plan(cache: &StageCache, tools: &ToolHashes, base: &Base) -> (Vec<Planned
                         cost: 1.0,
                     },
                 );
+                st
+            };
+            let pst = perturbed(&mut stages, &mut push, &tag, level);
+            let mut methods = Vec::new();
+            // Where only positions change, a model that reads none localises
+            // as on the unperturbed query: that one localisation stands for
+            // every level.
+            let unperturbed = (!kind.resamples).then(|| {
+                let tag = format!("{}-unperturbed", base.id);
+                let st = perturbed(&mut stages, &mut push, &tag, 0.0);
                 (tag, st)
             });
             for m in &base.learned {
