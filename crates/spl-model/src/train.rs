@@ -525,13 +525,7 @@ impl Trainer {
             let count = chunk.min(places - first);
             let sub = self.frames.narrow(first, count + tw - 1);
             let w = Windows::Range { first: 0, count };
-            let logits = match self.params.engine {
-                Engine::Reference => self.model.forward_reference(&sub, &w, tw),
-                _ => match self.model.forward_inference(&sub, &w, tw, &mut self.ws) {
-                    Some(l) => l,
-                    None => self.model.forward(&sub, &w, tw),
-                },
-            };
+            let logits = self.logits(&sub, &w);
             let hit = logits
                 .argmax(1, false)
                 .eq_tensor(&self.labels.narrow(0, first as i64, count as i64))
@@ -551,15 +545,13 @@ impl Trainer {
         });
         let (still_windows, top1_moving) = match still {
             Some(s) => {
-                let moving: Vec<bool> = own
-                    .iter()
-                    .zip(&s)
-                    .filter(|(_, &st)| !st)
-                    .map(|(&h, _)| h)
-                    .collect();
-                let rate = (!moving.is_empty())
-                    .then(|| moving.iter().filter(|&&h| h).count() as f64 / moving.len() as f64);
-                (Some(places - moving.len()), rate)
+                let (mut moving, mut hits) = (0, 0);
+                for (&h, _) in own.iter().zip(&s).filter(|(_, &st)| !st) {
+                    moving += 1;
+                    hits += usize::from(h);
+                }
+                let rate = (moving > 0).then(|| hits as f64 / moving as f64);
+                (Some(places - moving), rate)
             }
             None => (None, None),
         };
