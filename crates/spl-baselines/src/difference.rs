@@ -106,8 +106,11 @@ pub fn descriptor_source<'c, 'a: 'c, 'b: 'c>(
                     scale,
                 }),
                 _ => Box::new(SadF32 {
-                    r: reference,
-                    q: query,
+                    dim: reference.ncols(),
+                    n_ref: reference.nrows(),
+                    n_q: query.nrows(),
+                    r: reference.iter().copied().collect(),
+                    q: query.iter().copied().collect(),
                     scale,
                 }),
             }
@@ -186,26 +189,59 @@ impl DifferenceSource for SadU8 {
     }
 }
 
-struct SadF32<'a> {
-    r: ArrayView2<'a, f32>,
-    q: ArrayView2<'a, f32>,
+/// Sum of absolute differences of two `f32` vectors of equal length.
+///
+/// Sixteen independent partial sums over 16-value chunks, which LLVM keeps in
+/// vector registers (a single running sum is a serial chain it may not
+/// reorder). The result differs from the plain left-to-right sum only by
+/// rounding.
+#[inline]
+pub fn sad_f32(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 16];
+    let mut ca = a.chunks_exact(16);
+    let mut cb = b.chunks_exact(16);
+    for (xs, ys) in (&mut ca).zip(&mut cb) {
+        for k in 0..16 {
+            acc[k] += (xs[k] - ys[k]).abs();
+        }
+    }
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y).abs())
+        .sum();
+    acc.iter().sum::<f32>() + tail
+}
+
+struct SadF32 {
+    r: Vec<f32>,
+    q: Vec<f32>,
+    dim: usize,
+    n_ref: usize,
+    n_q: usize,
     scale: f32,
 }
 
-impl DifferenceSource for SadF32<'_> {
+impl DifferenceSource for SadF32 {
     fn n_reference(&self) -> usize {
-        self.r.nrows()
+        self.n_ref
     }
     fn n_query(&self) -> usize {
-        self.q.nrows()
+        self.n_q
     }
     fn fill_columns(&self, cols: Range<usize>, out: &mut [f32]) {
-        let n_ref = self.r.nrows();
-        for (k, c) in cols.enumerate() {
-            let qc = self.q.row(c);
-            for (i, ri) in self.r.outer_iter().enumerate() {
-                let s: f32 = ri.iter().zip(qc.iter()).map(|(a, b)| (a - b).abs()).sum();
-                out[k * n_ref + i] = s / self.scale;
+        let (dim, n_ref) = (self.dim, self.n_ref);
+        // As in SadU8: a tile of reference rows stays in cache for the band.
+        const TILE: usize = 32;
+        for i0 in (0..n_ref).step_by(TILE) {
+            let i1 = (i0 + TILE).min(n_ref);
+            for (k, c) in cols.clone().enumerate() {
+                let qc = &self.q[c * dim..(c + 1) * dim];
+                let o = &mut out[k * n_ref..(k + 1) * n_ref];
+                for i in i0..i1 {
+                    o[i] = sad_f32(&self.r[i * dim..(i + 1) * dim], qc) / self.scale;
+                }
             }
         }
     }
@@ -430,6 +466,57 @@ mod tests {
         let plain: u32 = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y) as u32).sum();
         assert_eq!(sad_u8(&a, &b), plain);
         assert_eq!(sad_u8(&[255; 256], &[0; 256]), 255 * 256);
+    }
+
+    #[test]
+    fn sad_f32_kernel_matches_plain_sum_up_to_rounding() {
+        for n in [0usize, 5, 16, 300, 2048] {
+            let a: Vec<f32> = (0..n)
+                .map(|i| ((i * 37 % 101) as f32 / 101.0).sqrt())
+                .collect();
+            let b: Vec<f32> = (0..n)
+                .map(|i| ((i * 91 % 67) as f32 / 67.0) - 0.3)
+                .collect();
+            let plain: f64 = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (*x as f64 - *y as f64).abs())
+                .sum();
+            let fast = sad_f32(&a, &b) as f64;
+            assert!(
+                (fast - plain).abs() <= 1e-6 * plain.max(1.0),
+                "n {n}: {fast} vs {plain}"
+            );
+        }
+    }
+
+    #[test]
+    fn sad_f32_source_reads_strided_views_in_logical_order() {
+        // Column-major (transposed) views: the source must copy rows in their
+        // logical order, not the memory order.
+        let r = Array2::from_shape_fn((7, 40), |(j, i)| (i * 7 + j) as f32 * 0.01 + 0.5);
+        let q = Array2::from_shape_fn((7, 23), |(j, i)| (i * 3 + j * 5) as f32 * 0.02);
+        let (r, q) = (r.t(), q.t());
+        assert!(!r.is_standard_layout() && !q.is_standard_layout());
+        let src = descriptor_source(Difference::Sad, r, q);
+        let mut out = vec![0.0; 40 * 23];
+        src.fill_columns(0..23, &mut out);
+        for c in 0..23 {
+            for i in 0..40 {
+                let plain: f32 = r
+                    .row(i)
+                    .iter()
+                    .zip(q.row(c))
+                    .map(|(a, b)| (a - b).abs())
+                    .sum::<f32>()
+                    / 40.0;
+                let got = out[c * 40 + i];
+                assert!(
+                    (got - plain).abs() <= 1e-5 * plain.max(1.0),
+                    "({i}, {c}): {got} vs {plain}"
+                );
+            }
+        }
     }
 
     #[test]
