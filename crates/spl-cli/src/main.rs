@@ -7,7 +7,10 @@ use spl_cli::stage::StageCache;
 use std::path::PathBuf;
 
 // Nordland's training schedule, chosen by measurement
-// (docs/results/nordland-training.md).
+// (docs/results/nordland-training.md). 20 epochs is as long as fits
+// `make reproduce`'s 30 minutes on the 2-core machine; top-1 still rises a
+// little after it (25 epochs: docs/example-report's earlier run).
+const NORDLAND_EPOCHS: usize = 20;
 const NORDLAND_BATCH: usize = 64;
 const NORDLAND_BATCH_BLOCK: usize = 1;
 const NORDLAND_LR: f64 = 3e-3;
@@ -166,10 +169,11 @@ struct ReproduceArgs {
     /// Training epochs on Gardens Point (paper: 200).
     #[arg(long, default_value_t = 200)]
     gp_epochs: usize,
-    /// Training epochs on Nordland, at most (with the default mini-batches, lr and position weight
-    /// SPL and BL name 0.99 of the windows in which the train moves after 25; the paper's
-    /// full-batch schedule needs thousands: docs/results/nordland-training.md).
-    #[arg(long, default_value_t = 25)]
+    /// Training epochs on Nordland, at most (the default is as long as fits make reproduce's 30
+    /// minutes; with the default mini-batches, lr and position weight SPL and BL name 0.99 of the
+    /// windows in which the train moves after 25; the paper's full-batch schedule needs thousands:
+    /// docs/results/nordland-training.md).
+    #[arg(long, default_value_t = NORDLAND_EPOCHS)]
     nordland_epochs: usize,
     /// Windows per mini-batch on Nordland (0 = all windows, the paper's full batch). Mini-batches
     /// cost more per epoch: the per-frame input products are shared only within a batch.
@@ -303,7 +307,7 @@ fn settings(c: &Common) -> Settings {
         weights: c.weights.clone(),
         tw: c.tw,
         gp_epochs: 200,
-        nordland_epochs: 25,
+        nordland_epochs: NORDLAND_EPOCHS,
         nordland_schedule: spl_cli::tools::Schedule::PAPER,
         large_epochs: 200,
         tolerance: 2,
