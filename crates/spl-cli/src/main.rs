@@ -7,10 +7,11 @@ use spl_cli::stage::StageCache;
 use std::path::PathBuf;
 
 // Nordland's training schedule, chosen by measurement
-// (docs/results/nordland-training.md). 20 epochs is as long as fits
-// `make reproduce`'s 30 minutes on the 2-core machine; top-1 still rises a
-// little after it (25 epochs: docs/example-report's earlier run).
-const NORDLAND_EPOCHS: usize = 20;
+// (docs/results/nordland-training.md). 25 epochs is where SPL and BL name
+// 0.99 of the windows in which the train moves (20 leave 0.983), and it fits
+// `make reproduce`'s 30 minutes on the 2-core machine since the build and the
+// sweeps' SAD got faster (a fresh clone at 20 epochs took 24.2 minutes).
+const NORDLAND_EPOCHS: usize = 25;
 const NORDLAND_BATCH: usize = 64;
 const NORDLAND_BATCH_BLOCK: usize = 1;
 const NORDLAND_LR: f64 = 3e-3;
@@ -169,10 +170,9 @@ struct ReproduceArgs {
     /// Training epochs on Gardens Point (paper: 200).
     #[arg(long, default_value_t = 200)]
     gp_epochs: usize,
-    /// Training epochs on Nordland, at most (the default is as long as fits make reproduce's 30
-    /// minutes; with the default mini-batches, lr and position weight SPL and BL name 0.99 of the
-    /// windows in which the train moves after 25; the paper's full-batch schedule needs thousands:
-    /// docs/results/nordland-training.md).
+    /// Training epochs on Nordland, at most (with the default mini-batches, lr and position weight
+    /// SPL and BL name 0.99 of the windows in which the train moves after 25, 0.983 after 20; the
+    /// paper's full-batch schedule needs thousands: docs/results/nordland-training.md).
     #[arg(long, default_value_t = NORDLAND_EPOCHS)]
     nordland_epochs: usize,
     /// Windows per mini-batch on Nordland (0 = all windows, the paper's full batch). Mini-batches
