@@ -95,22 +95,23 @@ pub fn descriptor_source<'c, 'a: 'c, 'b: 'c>(
     let query: ArrayView2<'c, f32> = query.reborrow();
     match kind {
         Difference::Sad => {
-            let scale = reference.nrows() as f32;
+            let (dim, n_ref, n_q) = (reference.ncols(), reference.nrows(), query.nrows());
+            let scale = n_ref as f32;
             match (to_u8(reference), to_u8(query)) {
-                (Some(r), Some(q)) => Box::new(SadU8 {
-                    dim: reference.ncols(),
-                    n_ref: reference.nrows(),
-                    n_q: query.nrows(),
+                (Some(r), Some(q)) => Box::new(Sad {
                     r,
                     q,
+                    dim,
+                    n_ref,
+                    n_q,
                     scale,
                 }),
-                _ => Box::new(SadF32 {
-                    dim: reference.ncols(),
-                    n_ref: reference.nrows(),
-                    n_q: query.nrows(),
-                    r: reference.iter().copied().collect(),
+                _ => Box::new(Sad {
+                    r: reference.iter().copied().collect::<Vec<f32>>(),
                     q: query.iter().copied().collect(),
+                    dim,
+                    n_ref,
+                    n_q,
                     scale,
                 }),
             }
@@ -156,39 +157,6 @@ pub fn sad_u8(a: &[u8], b: &[u8]) -> u32 {
     acc.iter().sum::<u32>() + tail
 }
 
-struct SadU8 {
-    r: Vec<u8>,
-    q: Vec<u8>,
-    dim: usize,
-    n_ref: usize,
-    n_q: usize,
-    scale: f32,
-}
-
-impl DifferenceSource for SadU8 {
-    fn n_reference(&self) -> usize {
-        self.n_ref
-    }
-    fn n_query(&self) -> usize {
-        self.n_q
-    }
-    fn fill_columns(&self, cols: Range<usize>, out: &mut [f32]) {
-        let (dim, n_ref) = (self.dim, self.n_ref);
-        // Tiles of reference rows stay in cache while every query of the band passes.
-        const TILE: usize = 64;
-        for i0 in (0..n_ref).step_by(TILE) {
-            let i1 = (i0 + TILE).min(n_ref);
-            for (k, c) in cols.clone().enumerate() {
-                let qc = &self.q[c * dim..(c + 1) * dim];
-                let o = &mut out[k * n_ref..(k + 1) * n_ref];
-                for i in i0..i1 {
-                    o[i] = sad_u8(&self.r[i * dim..(i + 1) * dim], qc) as f32 / self.scale;
-                }
-            }
-        }
-    }
-}
-
 /// Sum of absolute differences of two `f32` vectors of equal length.
 ///
 /// Sixteen independent partial sums over 16-value chunks, which LLVM keeps in
@@ -214,16 +182,41 @@ pub fn sad_f32(a: &[f32], b: &[f32]) -> f32 {
     acc.iter().sum::<f32>() + tail
 }
 
-struct SadF32 {
-    r: Vec<f32>,
-    q: Vec<f32>,
+/// The element kernels [`Sad`] runs over bytes and floats.
+trait SadElement: Copy + Send + Sync {
+    /// Reference rows per tile, which stay in cache while every query of the
+    /// band passes (2,048-d: 128 KiB of bytes, 256 KiB of floats).
+    const TILE: usize;
+    fn sad(a: &[Self], b: &[Self]) -> f32;
+}
+
+impl SadElement for u8 {
+    const TILE: usize = 64;
+    #[inline]
+    fn sad(a: &[u8], b: &[u8]) -> f32 {
+        sad_u8(a, b) as f32
+    }
+}
+
+impl SadElement for f32 {
+    const TILE: usize = 32;
+    #[inline]
+    fn sad(a: &[f32], b: &[f32]) -> f32 {
+        sad_f32(a, b)
+    }
+}
+
+/// SAD difference matrix over row-major copies of both traversals.
+struct Sad<T> {
+    r: Vec<T>,
+    q: Vec<T>,
     dim: usize,
     n_ref: usize,
     n_q: usize,
     scale: f32,
 }
 
-impl DifferenceSource for SadF32 {
+impl<T: SadElement> DifferenceSource for Sad<T> {
     fn n_reference(&self) -> usize {
         self.n_ref
     }
@@ -232,15 +225,13 @@ impl DifferenceSource for SadF32 {
     }
     fn fill_columns(&self, cols: Range<usize>, out: &mut [f32]) {
         let (dim, n_ref) = (self.dim, self.n_ref);
-        // As in SadU8: a tile of reference rows stays in cache for the band.
-        const TILE: usize = 32;
-        for i0 in (0..n_ref).step_by(TILE) {
-            let i1 = (i0 + TILE).min(n_ref);
+        for i0 in (0..n_ref).step_by(T::TILE) {
+            let i1 = (i0 + T::TILE).min(n_ref);
             for (k, c) in cols.clone().enumerate() {
                 let qc = &self.q[c * dim..(c + 1) * dim];
                 let o = &mut out[k * n_ref..(k + 1) * n_ref];
                 for i in i0..i1 {
-                    o[i] = sad_f32(&self.r[i * dim..(i + 1) * dim], qc) / self.scale;
+                    o[i] = T::sad(&self.r[i * dim..(i + 1) * dim], qc) / self.scale;
                 }
             }
         }
