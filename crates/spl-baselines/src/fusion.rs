@@ -74,6 +74,31 @@
 //! (3 vision factors × (6 absolute + 3 odometry scales) × 3 speeds) and 9
 //! without.
 //!
+//! **The models share what they know about place.** Forgetting treats the
+//! bank as a process that switches model now and then: about once in
+//! `1/(1 − λ)` frames it takes a new one, drawn from the prior. Under that
+//! process the belief of model `k` is not the belief of a filter that ran
+//! model `k` from the start, but one that may have run any model before:
+//! before each prediction the filter replaces a share
+//! `β_k = α π_k / ((1 − α) w_k + α π_k)`, `α = 1 − λ`, of `b_k` by the last
+//! posterior (the mixing step of the interacting multiple model filter,
+//! Blom & Bar-Shalom 1988, for this switching prior). A model with much
+//! weight keeps nearly all of its own belief; one with little starts from
+//! what the bank knows. Without this, an odometry model on a straight,
+//! evenly spaced route, where every move looks the same, learned nothing
+//! about place from the positions (its belief stayed flat and piled up at
+//! the last place), yet it explained a biased position stream better than
+//! any absolute model frame by frame, took the weight, and sent every query
+//! to the last place (issue 29: R@1 within ±2 frames 0.035 at a bias of
+//! 0.15 steps, 1.0 now). Now it starts from the absolute models' place and
+//! carries it along by the changes of position, which is what odometry is
+//! for.
+//!
+//! Reference positions that all lie at one point (their bounding box at
+//! most [`ONE_POINT`] of their largest coordinate) say nothing about place:
+//! with vision they are dropped, with a warning ([`FusionFilter::warnings`]);
+//! positions only is refused.
+//!
 //! # Output
 //!
 //! The best match of a query frame is the arg-max of the posterior; its
@@ -234,7 +259,9 @@ impl FusionParams {
     }
 
     /// Forgetting `λ` of the model weights, in `(0, 1]` (1: plain Bayesian
-    /// model averaging over the whole query). Default 0.99.
+    /// model averaging over the whole query, and the models share no
+    /// belief; `1 − λ` is also the switching rate behind the sharing of the
+    /// module docs). Default 0.99.
     pub fn forget(mut self, l: f64) -> Self {
         self.forget = l;
         self
@@ -309,6 +336,7 @@ impl FusionParams {
             params: self.clone(),
             positions: None,
             calibration: Default::default(),
+            warnings: Default::default(),
         })
     }
 }
@@ -321,6 +349,8 @@ pub struct Fusion {
     positions: Option<(Array2<f64>, Array2<f64>)>,
     /// The vision calibration of the last match, for the run's record.
     calibration: std::sync::Arc<std::sync::Mutex<Option<VisionCalibration>>>,
+    /// The warnings of the last match ([`FusionFilter::warnings`]).
+    warnings: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
 }
 
 impl Fusion {
@@ -343,6 +373,15 @@ impl Fusion {
     /// signal-to-noise (`None` before any match).
     pub fn calibration(&self) -> Option<VisionCalibration> {
         *self.calibration.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The warnings of the last [`Matcher::match_traversals`]
+    /// ([`FusionFilter::warnings`]; empty before any match).
+    pub fn warnings(&self) -> Vec<String> {
+        self.warnings
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
     }
 
     /// A streaming filter over `reference` (and its positions, when the
@@ -470,6 +509,8 @@ pub struct FusionFilter {
     reference: Array2<f32>,
     n: usize,
     calibration: VisionCalibration,
+    /// What the caller should be told about the inputs ([`FusionFilter::warnings`]).
+    warnings: Vec<String>,
     mus: Vec<f64>,
     /// Reference positions and the route's scale, when positions are used.
     positions: Option<Positions>,
@@ -576,8 +617,30 @@ impl FusionFilter {
             }
         };
         let mu_ref = calibration.used;
+        // Reference positions that all lie at one point tell the places
+        // apart no better than none: with vision the filter drops them and
+        // says so; positions only could match nothing and is refused.
+        let mut warnings: Vec<String> = calibration.warning().into_iter().collect();
         let positions = match reference_positions {
-            Some(xy) => Some(Positions::of(params, xy, n)?),
+            Some(xy) => match one_point(xy) {
+                Some(what) if !params.vision => {
+                    return Err(validate::param(
+                        "reference positions",
+                        what,
+                        "carry no information about place, so positions only cannot \
+                         match any query; match on the descriptors (vision on) instead",
+                    ));
+                }
+                Some(what) => {
+                    warnings.push(format!(
+                        "fusion: the reference positions ({what}) carry no information about \
+                         place; they are not used, and the queries are matched on the \
+                         descriptors alone"
+                    ));
+                    None
+                }
+                None => Some(Positions::of(params, xy, n)?),
+            },
             None => None,
         };
         if !params.vision && positions.is_none() {
@@ -658,6 +721,7 @@ impl FusionFilter {
             reference: unit,
             n,
             calibration,
+            warnings,
             mus,
             positions,
             log_w: log_prior.clone(),
@@ -685,6 +749,19 @@ impl FusionFilter {
     /// How `μ_ref` was set.
     pub fn calibration(&self) -> VisionCalibration {
         self.calibration
+    }
+
+    /// Warnings about the inputs, each a sentence for the user: a failed
+    /// vision calibration ([`VisionCalibration::warning`]), reference
+    /// positions that all lie at one point (not used).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    /// Whether the filter reads positions (reference positions given and
+    /// not all at one point).
+    pub fn uses_positions(&self) -> bool {
+        self.positions.is_some()
     }
 
     /// Models in the bank.
@@ -813,13 +890,24 @@ impl FusionFilter {
         let first = self.steps == 0;
         let kernels = &self.kernels;
         let positions = self.positions.as_ref();
+        let share = self.shares();
+        let last: Vec<f32> = match first {
+            true => Vec::new(),
+            false => self.posterior.iter().map(|&p| p as f32).collect(),
+        };
         let log_c: Vec<f64> = self
             .belief
             .par_chunks_mut(n)
-            .zip(self.models.par_iter())
+            .zip(self.models.par_iter().zip(&share))
             .map_init(
                 || vec![0f32; n],
-                |pred, (bel, m)| {
+                |pred, (bel, (m, &beta))| {
+                    if beta > 0.0 && !first {
+                        let (keep, take) = ((1.0 - beta) as f32, beta as f32);
+                        for (b, &p) in bel.iter_mut().zip(&last) {
+                            *b = keep * *b + take * p;
+                        }
+                    }
                     let (table, odo_shift, jump_mass) = match (m.position, positions) {
                         (PositionModel::Odometry(s), Some(ps)) => {
                             let (t, shift) = &odometry[s];
@@ -943,6 +1031,27 @@ impl FusionFilter {
             .collect()
     }
 
+    /// For each model, the share `β_k` of its belief that the bank's last
+    /// posterior replaces before the prediction (module docs, "Model
+    /// weights"): `α π_k / ((1 − α) w_k + α π_k)`, `α = 1 − λ`.
+    fn shares(&self) -> Vec<f64> {
+        let alpha = 1.0 - self.params.forget;
+        let prior_sum: f64 = self.log_prior.iter().map(|l| l.exp()).sum();
+        self.model_weights()
+            .iter()
+            .zip(&self.log_prior)
+            .map(|(&w, &lp)| {
+                let pi = lp.exp() / prior_sum;
+                let d = (1.0 - alpha) * w + alpha * pi;
+                if d > 0.0 {
+                    alpha * pi / d
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// Updates the model weights with this frame's log evidence and mixes
     /// the beliefs into the posterior.
     fn mix(&mut self, log_c: &[f64]) {
@@ -1015,6 +1124,33 @@ impl Positions {
         })
     }
 }
+
+/// Positions whose bounding box is no larger than [`ONE_POINT`] times their
+/// largest coordinate (float rounding of a single point, or exactly one
+/// point): `Some(what)`, a description for the message.
+fn one_point(xy: ArrayView2<f64>) -> Option<String> {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    let mut scale = 0f64;
+    for r in xy.rows() {
+        for a in 0..2 {
+            lo[a] = lo[a].min(r[a]);
+            hi[a] = hi[a].max(r[a]);
+            scale = scale.max(r[a].abs());
+        }
+    }
+    let extent = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+    (extent <= ONE_POINT * scale).then(|| {
+        format!(
+            "{} rows, all at ({}, {}) to within {extent:.1e}",
+            xy.nrows(),
+            lo[0],
+            lo[1]
+        )
+    })
+}
+
+/// The relative extent below which reference positions are one point.
+pub const ONE_POINT: f64 = 1e-9;
 
 /// z-scores of one query's similarities over the places.
 fn z_scores(s: &[f32]) -> Vec<f64> {
@@ -1166,6 +1302,7 @@ impl Fusion {
         }
         let mut f = FusionFilter::new(&self.params, reference, rp)?;
         *self.calibration.lock().unwrap_or_else(|e| e.into_inner()) = Some(f.calibration());
+        *self.warnings.lock().unwrap_or_else(|e| e.into_inner()) = f.warnings().to_vec();
         let n = f.n_places();
         let mut scores = Array2::<f32>::zeros((n, n_query).f());
         let mut best = Vec::with_capacity(n_query);
@@ -1258,6 +1395,132 @@ mod tests {
 
     fn line(n: usize) -> Array2<f64> {
         Array2::from_shape_fn((n, 2), |(t, a)| if a == 0 { t as f64 } else { 0.0 })
+    }
+
+    /// `n` places one unit apart along a winding road: the heading swings
+    /// ±0.6 rad with a period of 50 places.
+    fn winding(n: usize) -> Array2<f64> {
+        let mut xy = Array2::zeros((n, 2));
+        for t in 1..n {
+            let h = 0.6 * (std::f64::consts::TAU * t as f64 / 50.0).sin();
+            xy[[t, 0]] = xy[[t - 1, 0]] + h.cos();
+            xy[[t, 1]] = xy[[t - 1, 1]] + h.sin();
+        }
+        xy
+    }
+
+    /// Share of the queries matched within `tol` places of their own (query
+    /// frame `t` is place `t`).
+    fn recall_within(out: &MatchOutput, tol: usize) -> f64 {
+        let best = &out.matches.best;
+        let hits = best
+            .iter()
+            .enumerate()
+            .filter(|(t, m)| m.is_some_and(|m| m.reference.abs_diff(*t) <= tol))
+            .count();
+        hits as f64 / best.len() as f64
+    }
+
+    /// Positions only, the query's positions the reference's plus a constant
+    /// bias `(dx, dy)` (in mean steps: the routes here have unit steps).
+    fn positions_only_recall(rp: &Array2<f64>, dx: f64, dy: f64) -> f64 {
+        let n = rp.nrows();
+        let (r, q) = route(n, 4, 0.0);
+        let qp = rp + &array![[dx, dy]];
+        let out = FusionParams::new()
+            .vision(false)
+            .check()
+            .unwrap()
+            .with_positions(rp.clone(), qp)
+            .unwrap()
+            .match_traversals(r.view(), q.view())
+            .unwrap();
+        recall_within(&out, 2)
+    }
+
+    /// Issue 29: on a straight, evenly spaced route every move is the same,
+    /// so the odometry models learn nothing about place from the positions;
+    /// yet they explain a biased stream best frame by frame. They took the
+    /// bank and every query after a dozen frames went to the last place
+    /// (R@1 0.07 at a bias of 0.15 steps). A bias of up to half a step, along
+    /// the route or across it, either sign, must leave the filter on track
+    /// (R@1 within ±2 places at least 0.9), on a straight and a winding road.
+    #[test]
+    fn a_small_position_bias_cannot_capture_the_filter() {
+        let mut failed = Vec::new();
+        let mut table = String::new();
+        for (road, rp) in [("straight", line(200)), ("winding", winding(200))] {
+            for b in [0.15, 0.3, 0.5, -0.15, -0.3, -0.5] {
+                for (dir, dx, dy) in [("along", b, 0.0), ("across", 0.0, b)] {
+                    let r = positions_only_recall(&rp, dx, dy);
+                    table += &format!("{road} {dir} {b:+}: {r:.3}\n");
+                    if r < 0.9 {
+                        failed.push(format!("{road} {dir} {b:+}"));
+                    }
+                }
+            }
+        }
+        eprintln!("{table}");
+        assert!(failed.is_empty(), "R@1 ±2 below 0.9: {failed:?}\n{table}");
+    }
+
+    /// Issue 29: reference positions that all lie at one point gave a
+    /// uniform posterior and every query "matched" to place 0, silently.
+    /// Positions only is now refused, naming the positions; with vision the
+    /// positions are dropped with a warning, and the matches are those of
+    /// descriptors only.
+    #[test]
+    fn one_point_reference_positions_are_refused_alone_and_dropped_with_vision() {
+        let n = 40;
+        let (r, q) = route(n, 8, 1.0);
+        let qp = line(n);
+        for at in [0.0, 1e6] {
+            let one = Array2::from_elem((n, 2), at);
+            let e = FusionParams::new()
+                .vision(false)
+                .check()
+                .unwrap()
+                .with_positions(one.clone(), qp.clone())
+                .unwrap()
+                .match_traversals(r.view(), q.view())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("reference positions") && e.contains("no information about place"),
+                "{e}"
+            );
+            let fused = FusionParams::new()
+                .check()
+                .unwrap()
+                .with_positions(one.clone(), qp.clone())
+                .unwrap();
+            let got = fused.match_traversals(r.view(), q.view()).unwrap();
+            let w = fused.warnings();
+            assert!(w.len() == 1 && w[0].contains("descriptors alone"), "{w:?}");
+            let f = fused.filter(r.view(), Some(one.view())).unwrap();
+            assert!(!f.uses_positions());
+            let want = FusionParams::new()
+                .check()
+                .unwrap()
+                .match_traversals(r.view(), q.view())
+                .unwrap();
+            assert_eq!(got.matches.best, want.matches.best);
+            assert!(recall_within(&got, 2) > 0.8, "{}", recall_within(&got, 2));
+        }
+        // Float rounding about one point is one point; a route of a
+        // millionth of its coordinates is not.
+        let mut jitter = Array2::from_elem((n, 2), 1e6);
+        jitter[[7, 0]] += 1e-4;
+        assert!(one_point(jitter.view()).is_some());
+        let tiny = line(n).mapv(|x| 1e6 + x * 1e-2);
+        assert!(one_point(tiny.view()).is_none());
+        let fused = FusionParams::new()
+            .check()
+            .unwrap()
+            .with_positions(line(n), qp)
+            .unwrap();
+        fused.match_traversals(r.view(), q.view()).unwrap();
+        assert!(fused.warnings().is_empty(), "{:?}", fused.warnings());
     }
 
     #[test]

@@ -404,11 +404,11 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     };
     let (output, match_s) = output;
     let matcher = method.matcher();
-    let calibration = match &method {
-        Validated::Fusion(f, _) => f.calibration(),
-        _ => None,
+    let (calibration, warnings) = match &method {
+        Validated::Fusion(f, _) => (f.calibration(), f.warnings()),
+        _ => (None, Vec::new()),
     };
-    if let Some(w) = calibration.and_then(|c| c.warning()) {
+    for w in &warnings {
         eprintln!("spl-match: warning: {w}");
     }
 
@@ -437,6 +437,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
         "vision_calibration": calibration.map(|c| json!({
             "calibrated_on_reference": c.calibrated, "used": c.used, "warning": c.warning(),
         })),
+        "warnings": warnings,
         "threads": rayon::current_num_threads(),
         "command": cfg.command,
         "spl_baselines_version": env!("CARGO_PKG_VERSION"),

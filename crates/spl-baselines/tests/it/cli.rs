@@ -414,6 +414,24 @@ fn run_json_carries_the_run_record() {
     assert_eq!(run["command"][1], "seqslam");
 }
 
+/// A route of `n` frames × 16 dims whose neighbouring frames look alike
+/// (each dimension a slow wave), which is what the fusion filter calibrates
+/// its vision on, and a query that is the route with noise: their paths.
+fn long_fixture(dir: &Path, n: usize) -> (String, String) {
+    let wave = |t: usize, k: usize| {
+        let w = 0.2 + 0.5 * (mix(k as u64) >> 11) as f64 / (1u64 << 53) as f64;
+        (w * t as f64 + k as f64).sin() as f32
+    };
+    let reference = Array2::from_shape_fn((n, 16), |(t, k)| wave(t, k));
+    let query = Array2::from_shape_fn((n, 16), |(t, k)| {
+        wave(t, k) + 0.3 * ((mix((t * 16 + k + 999) as u64) >> 56) as f32 / 255.0 - 0.5)
+    });
+    let (r, q) = (dir.join("ref.npy"), dir.join("query.npy"));
+    spl_core::npy::write_f32(&r, &reference).unwrap();
+    spl_core::npy::write_f32(&q, &query).unwrap();
+    (r.display().to_string(), q.display().to_string())
+}
+
 /// The fusion filter through the binary: descriptors only, with positions
 /// (a query whose positions are offset by 5 places: the filter still finds
 /// the places, from the descriptors and the positions' changes), and its
@@ -421,20 +439,7 @@ fn run_json_carries_the_run_record() {
 #[test]
 fn fusion_reads_positions_and_names_bad_inputs() {
     let dir = tempfile::tempdir().unwrap();
-    // A route: neighbouring frames look alike (each dimension a slow wave),
-    // which is what the filter calibrates its vision on.
-    let wave = |t: usize, k: usize| {
-        let w = 0.2 + 0.5 * (mix(k as u64) >> 11) as f64 / (1u64 << 53) as f64;
-        (w * t as f64 + k as f64).sin() as f32
-    };
-    let reference = Array2::from_shape_fn((40, 16), |(t, k)| wave(t, k));
-    let query = Array2::from_shape_fn((40, 16), |(t, k)| {
-        wave(t, k) + 0.3 * ((mix((t * 16 + k + 999) as u64) >> 56) as f32 / 255.0 - 0.5)
-    });
-    let (r, q) = (dir.path().join("ref.npy"), dir.path().join("query.npy"));
-    spl_core::npy::write_f32(&r, &reference).unwrap();
-    spl_core::npy::write_f32(&q, &query).unwrap();
-    let (r, q) = (r.display().to_string(), q.display().to_string());
+    let (r, q) = long_fixture(dir.path(), 40);
     let line = |offset: f64| -> String {
         (0..40)
             .map(|t| format!("{},0\n", t as f64 + offset))
@@ -615,4 +620,103 @@ fn fusion_reads_positions_and_names_bad_inputs() {
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A straight route of `n` frames one unit apart along x, its `x,y` CSV
+/// with every position moved by `(dx, dy)`.
+fn straight_csv(n: usize, dx: f64, dy: f64) -> String {
+    (0..n)
+        .map(|t| format!("{},{}\n", t as f64 + dx, dy))
+        .collect()
+}
+
+/// `spl-match fusion` on the reference and query paths, into `out`, with
+/// `extra` arguments.
+fn fusion(r: &str, q: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["fusion", "--reference", r, "--query", q, "--quiet"];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    spl_match(&args)
+}
+
+/// The two positions options naming `rp` and `qp`.
+fn positions<'a>(rp: &'a Path, qp: &'a Path) -> [&'a str; 4] {
+    [
+        "--reference-positions",
+        rp.to_str().unwrap(),
+        "--query-positions",
+        qp.to_str().unwrap(),
+    ]
+}
+
+/// Issue 29, through the binary: positions only on a straight, evenly
+/// spaced route whose query positions carry a constant bias of 0.15 steps.
+/// Before, the odometry models took the bank and 186 of 200 queries went to
+/// the last place, exit 0; now the filter keeps to the route.
+#[test]
+fn fusion_positions_only_keeps_to_a_straight_route_under_a_small_bias() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = long_fixture(dir.path(), 200);
+    let (rp, qp) = (dir.path().join("ref.csv"), dir.path().join("query.csv"));
+    std::fs::write(&rp, straight_csv(200, 0.0, 0.0)).unwrap();
+    std::fs::write(&qp, straight_csv(200, 0.15, 0.0)).unwrap();
+    let out = dir.path().join("alone");
+    let o = fusion(
+        &r,
+        &q,
+        &out,
+        &[&positions(&rp, &qp)[..], &["--no-vision"]].concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = Matches::read_csv(&out.join("matches.csv")).unwrap();
+    let hits = (0..200)
+        .filter(|&j| m.best[j].is_some_and(|b| b.reference.abs_diff(j) <= 2))
+        .count();
+    assert!(hits >= 190, "{hits} of 200 within ±2 frames");
+}
+
+/// Issue 29: reference positions all at one point said nothing and every
+/// query was "matched" to place 0. Positions only now fails naming them and
+/// writes nothing; with the descriptors the positions are dropped, with a
+/// warning on the terminal and in run.json, and the matches are those of
+/// descriptors only.
+#[test]
+fn fusion_refuses_or_warns_about_reference_positions_at_one_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = long_fixture(dir.path(), 40);
+    let (rp, qp) = (dir.path().join("ref.csv"), dir.path().join("query.csv"));
+    std::fs::write(&rp, "3,4\n".repeat(40)).unwrap();
+    std::fs::write(&qp, straight_csv(40, 0.0, 0.0)).unwrap();
+    let run = |out: &Path, extra: &[&str]| fusion(&r, &q, out, extra);
+    let positions = positions(&rp, &qp);
+    let alone = dir.path().join("alone");
+    let o = run(&alone, &[&positions[..], &["--no-vision"]].concat());
+    assert!(
+        !o.status.success()
+            && stderr(&o).contains("reference positions")
+            && stderr(&o).contains("no information about place"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!alone.join("matches.csv").exists());
+    let fused = dir.path().join("fused");
+    let o = run(&fused, &positions);
+    assert!(
+        o.status.success() && stderr(&o).contains("warning: fusion: the reference positions"),
+        "{}",
+        stderr(&o)
+    );
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fused.join("run.json")).unwrap()).unwrap();
+    let warnings = record["warnings"].as_array().unwrap();
+    assert!(
+        warnings.len() == 1 && warnings[0].as_str().unwrap().contains("descriptors alone"),
+        "{record}"
+    );
+    let vision = dir.path().join("vision");
+    assert!(run(&vision, &[]).status.success());
+    assert_eq!(
+        Matches::read_csv(&fused.join("matches.csv")).unwrap(),
+        Matches::read_csv(&vision.join("matches.csv")).unwrap()
+    );
 }
