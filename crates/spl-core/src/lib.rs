@@ -21,7 +21,9 @@ pub mod paths;
 pub mod perturb;
 pub mod positions;
 pub mod record;
+pub mod safetensors;
 pub mod scores;
+pub mod text;
 
 pub use atomic::{sha256_file, write_atomic};
 pub use error::{Error, Result};

@@ -102,13 +102,42 @@ pub fn raw_header(path: &Path, bytes: &[u8]) -> Result<RawHeader> {
             part.parse::<usize>()
                 .map_err(|_| bad(path, format!("bad shape {shape_text:?}")))?,
         );
+        if shape.len() > MAX_RANK {
+            return Err(bad(
+                path,
+                format!("shape has more than {MAX_RANK} dimensions"),
+            ));
+        }
     }
+    element_count(path, &shape)?;
     Ok(RawHeader {
         descr: descr.to_string(),
         fortran_order,
         shape,
         data_offset: end,
     })
+}
+
+/// numpy's own limit on the number of dimensions (`NPY_MAXDIMS` of numpy 2).
+const MAX_RANK: usize = 64;
+
+/// The number of elements of `shape`, refusing a shape whose product (or
+/// that of its non-zero dimensions, which an array of zero elements still
+/// indexes by) overflows.
+fn element_count(path: &Path, shape: &[usize]) -> Result<usize> {
+    let overflow = || {
+        bad(
+            path,
+            format!("shape {shape:?} holds more elements than any file can"),
+        )
+    };
+    let nonzero = shape
+        .iter()
+        .filter(|&&d| d != 0)
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .filter(|&n| n <= isize::MAX as usize)
+        .ok_or_else(overflow)?;
+    Ok(if shape.contains(&0) { 0 } else { nonzero })
 }
 
 fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
@@ -149,13 +178,20 @@ fn dict_value<'a>(text: &'a str, key: &str) -> Option<&'a str> {
     Some(&rest[..end])
 }
 
-fn read_any(path: &Path) -> Result<(Vec<usize>, Vec<f64>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let h = parse_header(path, &bytes)?;
-    let count: usize = h.shape.iter().product();
+/// The data bytes of the array that `h` describes: exactly as many as its
+/// shape needs, neither fewer (a truncated file) nor more (a file with
+/// something after its array, or a header that understates its shape).
+fn data_of<'a>(path: &Path, bytes: &'a [u8], h: &Header) -> Result<&'a [u8]> {
     let data = &bytes[h.data_offset..];
-    let need = count * h.dtype.size();
-    if data.len() < need {
+    let need = element_count(path, &h.shape)?
+        .checked_mul(h.dtype.size())
+        .ok_or_else(|| {
+            bad(
+                path,
+                format!("shape {:?} holds more bytes than any file can", h.shape),
+            )
+        })?;
+    if data.len() != need {
         return Err(bad(
             path,
             format!(
@@ -165,7 +201,12 @@ fn read_any(path: &Path) -> Result<(Vec<usize>, Vec<f64>)> {
             ),
         ));
     }
-    let data = &data[..need];
+    Ok(data)
+}
+
+fn decode_any(path: &Path, bytes: &[u8]) -> Result<(Vec<usize>, Vec<f64>)> {
+    let h = parse_header(path, bytes)?;
+    let data = data_of(path, bytes, &h)?;
     let values: Vec<f64> = match h.dtype {
         Dtype::F4 => data
             .chunks_exact(4)
@@ -200,39 +241,36 @@ fn read_any(path: &Path) -> Result<(Vec<usize>, Vec<f64>)> {
 
 /// Reads a `.npy` array of any supported dtype and rank as `f32`.
 pub fn read_f32(path: &Path) -> Result<ArrayD<f32>> {
-    // Fast path: C-order float32 is decoded straight into f32.
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let h = parse_header(path, &bytes)?;
+    parse_f32(path, &bytes)
+}
+
+/// [`read_f32`] of the bytes of a `.npy` file, `path` naming it in errors.
+pub fn parse_f32(path: &Path, bytes: &[u8]) -> Result<ArrayD<f32>> {
+    // Fast path: C-order float32 is decoded straight into f32.
+    let h = parse_header(path, bytes)?;
     if h.dtype == Dtype::F4 && (!h.fortran || h.shape.len() < 2) {
-        let count: usize = h.shape.iter().product();
-        let data = &bytes[h.data_offset..];
-        if data.len() < count * 4 {
-            return Err(bad(
-                path,
-                format!(
-                    "data holds {} bytes, shape {:?} needs {}",
-                    data.len(),
-                    h.shape,
-                    count * 4
-                ),
-            ));
-        }
-        let v: Vec<f32> = data[..count * 4]
+        let v: Vec<f32> = data_of(path, bytes, &h)?
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect();
         return Array::from_shape_vec(IxDyn(&h.shape), v).map_err(|e| bad(path, e.to_string()));
     }
-    drop(bytes);
-    let (shape, v) = read_any(path)?;
+    let (shape, v) = decode_any(path, bytes)?;
     Array::from_shape_vec(IxDyn(&shape), v.into_iter().map(|x| x as f32).collect())
         .map_err(|e| bad(path, e.to_string()))
 }
 
+/// [`read_f64`] of the bytes of a `.npy` file, `path` naming it in errors.
+pub fn parse_f64(path: &Path, bytes: &[u8]) -> Result<ArrayD<f64>> {
+    let (shape, v) = decode_any(path, bytes)?;
+    Array::from_shape_vec(IxDyn(&shape), v).map_err(|e| bad(path, e.to_string()))
+}
+
 /// Reads a `.npy` array of any supported dtype and rank as `f64`.
 pub fn read_f64(path: &Path) -> Result<ArrayD<f64>> {
-    let (shape, v) = read_any(path)?;
-    Array::from_shape_vec(IxDyn(&shape), v).map_err(|e| bad(path, e.to_string()))
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_f64(path, &bytes)
 }
 
 /// Reads a 2-D `.npy` array as `f32` (`float64` input is converted).
@@ -365,6 +403,73 @@ mod tests {
         let err = read_f32_2d(&p).unwrap_err().to_string();
         assert!(err.contains("short.npy"), "{err}");
         assert!(err.contains("needs 64"), "{err}");
+    }
+
+    /// The header's bytes followed by `data` bytes of zeros.
+    fn npy(descr: &str, shape_text: &str, data: usize) -> Vec<u8> {
+        let dict =
+            format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_text}, }}\n");
+        let mut b = MAGIC.to_vec();
+        b.extend_from_slice(&[1, 0]);
+        b.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+        b.extend_from_slice(dict.as_bytes());
+        b.resize(b.len() + data, 0);
+        b
+    }
+
+    /// A shape whose product overflows panicked (debug) or wrapped to a small
+    /// count (release); now it is an error naming the shape.
+    #[test]
+    fn a_shape_whose_product_overflows_is_an_error() {
+        let p = Path::new("big.npy");
+        for shape in [
+            "(4611686018427387904, 4)",
+            "(0, 9223372036854775808)",
+            "(4294967296, 4294967296, 0)",
+        ] {
+            let b = npy("<f4", shape, 0);
+            for e in [
+                parse_f32(p, &b).unwrap_err().to_string(),
+                parse_f64(p, &b).unwrap_err().to_string(),
+            ] {
+                assert!(
+                    e.contains("big.npy") && e.contains("more elements"),
+                    "{shape}: {e}"
+                );
+            }
+        }
+        // Zero elements with sane dimensions are an empty array.
+        assert_eq!(
+            parse_f32(p, &npy("<f4", "(0, 3)", 0)).unwrap().shape(),
+            &[0, 3]
+        );
+    }
+
+    /// Bytes after the array were ignored: a concatenated or mislabelled
+    /// file was read as its first part.
+    #[test]
+    fn data_longer_than_the_shape_is_an_error() {
+        let b = npy("<f4", "(2,)", 12);
+        let e = parse_f32(Path::new("x.npy"), &b).unwrap_err().to_string();
+        assert!(e.contains("data holds 12 bytes, shape [2] needs 8"), "{e}");
+        let b = npy("<i8", "(2,)", 17);
+        assert!(parse_f64(Path::new("x.npy"), &b).is_err());
+    }
+
+    #[test]
+    fn too_many_dimensions_or_a_short_header_are_errors() {
+        let shape = format!("({})", vec!["1"; 65].join(", "));
+        let e = parse_f32(Path::new("r.npy"), &npy("<f4", &shape, 4))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than 64 dimensions"), "{e}");
+        // A header length past the end of the file, in versions 1 and 2.
+        for v in [1u8, 2] {
+            let mut b = MAGIC.to_vec();
+            b.extend_from_slice(&[v, 0, 0xff, 0xff, 0xff, 0x7f]);
+            let e = parse_f32(Path::new("h.npy"), &b).unwrap_err().to_string();
+            assert!(e.contains("truncated header"), "{e}");
+        }
     }
 
     #[test]

@@ -13,10 +13,11 @@
 //!   shows.
 //! - Blank lines and lines whose first non-blank character is `#` are skipped
 //!   wherever they are.
-//! - An optional **header**: the first line that is kept is a header when none
-//!   of its comma-separated fields is a number (`x,y`, `east,north`); it is
-//!   skipped. A first line with any number in it is data, so a typo in the
-//!   first row is an error, not a header.
+//! - An optional **header**: the first line that is kept is a header when it
+//!   has two fields and both are names (`x,y`, `east,north`: a letter or `_`
+//!   first, and not `nan` or `inf`; [`crate::text::is_header`]); it is
+//!   skipped. Any other first line is data, so a typo in the first row
+//!   (`1a,2b`) is an error naming line 1, not a header.
 //! - Every other line is one row of exactly two comma-separated values,
 //!   `x,y`, each with blanks around it allowed; more or fewer fields are an
 //!   error.
@@ -44,7 +45,8 @@ pub fn read(path: &Path) -> Result<Array2<f64>> {
     let a = if is_npy(path) {
         two_columns(path, crate::npy::read_f64(path)?)?
     } else {
-        read_csv(path, |s| s.parse::<f64>().ok().filter(|v| v.is_finite()))?
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        return parse_csv_bytes(path, &bytes);
     };
     check(path, a.view())?;
     Ok(a)
@@ -141,69 +143,46 @@ fn check<T: Copy + Into<f64>>(path: &Path, a: ArrayView2<T>) -> Result<()> {
 /// finite number of that type).
 fn read_csv<T>(path: &Path, parse: impl Fn(&str) -> Option<T>) -> Result<Array2<T>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let text = std::str::from_utf8(&bytes).map_err(|e| {
-        let upto = &bytes[..e.valid_up_to()];
-        Error::Csv {
-            path: path.to_path_buf(),
-            line: lines(&String::from_utf8_lossy(upto)).len().max(1),
-            reason: "not valid UTF-8 text".into(),
-        }
+    parse_csv(path, &bytes, parse)
+}
+
+/// [`read_csv`] of the bytes of a file, `path` naming it in errors.
+fn parse_csv<T>(path: &Path, bytes: &[u8], parse: impl Fn(&str) -> Option<T>) -> Result<Array2<T>> {
+    let text = crate::text::decode(bytes).map_err(|line| Error::Csv {
+        path: path.to_path_buf(),
+        line,
+        reason: "not valid UTF-8 text".into(),
     })?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut values = Vec::new();
-    let mut first = true;
-    for (i, line) in lines(text).into_iter().enumerate() {
-        let t = line.trim();
-        if t.is_empty() || t.starts_with('#') {
-            continue;
-        }
-        let fields: Vec<&str> = t.split(',').map(str::trim).collect();
+    for row in crate::text::data_rows(text, 2) {
         let bad = |reason: String| Error::Csv {
             path: path.to_path_buf(),
-            line: i + 1,
+            line: row.line,
             reason,
         };
-        if std::mem::take(&mut first) && fields.iter().all(|f| f.parse::<f64>().is_err()) {
-            continue; // the header
-        }
-        if fields.len() != 2 {
+        if row.fields.len() != 2 {
             return Err(bad(format!(
-                "expected 2 comma-separated values x,y, found {}: `{t}`",
-                fields.len()
+                "expected 2 comma-separated values x,y, found {}: `{}`",
+                row.fields.len(),
+                row.text
             )));
         }
-        for f in fields {
+        for f in row.fields {
             values.push(parse(f).ok_or_else(|| bad(format!("`{f}` is not a finite number")))?);
         }
     }
     Ok(Array2::from_shape_vec((values.len() / 2, 2), values).expect("two values per row"))
 }
 
-/// The lines of `text`, ended by `\n`, `\r\n` or a lone `\r`; a final line
-/// end does not start an extra empty line.
-fn lines(text: &str) -> Vec<&str> {
-    let b = text.as_bytes();
-    let mut out = Vec::new();
-    let (mut start, mut i) = (0, 0);
-    while i < b.len() {
-        match b[i] {
-            b'\n' => {
-                out.push(&text[start..i]);
-                i += 1;
-                start = i;
-            }
-            b'\r' => {
-                out.push(&text[start..i]);
-                i += if b.get(i + 1) == Some(&b'\n') { 2 } else { 1 };
-                start = i;
-            }
-            _ => i += 1,
-        }
-    }
-    if start < b.len() {
-        out.push(&text[start..]);
-    }
-    out
+/// Positions from the bytes of a CSV (`name` naming it in errors), by the
+/// rules of this module and with [`read`]'s checks: what `read` does after
+/// reading a CSV file, for callers (and the fuzz harness) that hold bytes.
+pub fn parse_csv_bytes(name: &Path, bytes: &[u8]) -> Result<Array2<f64>> {
+    let a = parse_csv(name, bytes, |s| {
+        s.parse::<f64>().ok().filter(|v| v.is_finite())
+    })?;
+    check(name, a.view())?;
+    Ok(a)
 }
 
 #[cfg(test)]
@@ -237,6 +216,24 @@ mod tests {
         let (_d, p) = file("p.csv", b"1,2x\n3,4\n");
         let e = read(&p).unwrap_err().to_string();
         assert!(e.contains("line 1") && e.contains("`2x`"), "{e}");
+    }
+
+    /// A header-less file whose first row is all typos was taken for a
+    /// header and lost that row with exit 0.
+    #[test]
+    fn a_first_row_of_bad_values_is_an_error_not_a_header() {
+        for text in ["1a,2b\n3,4\n", "-,?\n3,4\n", "x,y,z\n3,4\n", "1,2,\n3,4\n"] {
+            let (_d, p) = file("p.csv", text.as_bytes());
+            let e = read(&p).unwrap_err();
+            assert!(matches!(e, Error::Csv { line: 1, .. }), "{text:?}: {e:?}");
+        }
+        // A BOM before a header-less first row keeps the row.
+        let (_d, p) = file("p.csv", b"\xef\xbb\xbf1,2\r\n3,4\r\n");
+        assert_eq!(read(&p).unwrap(), array![[1.0, 2.0], [3.0, 4.0]]);
+        assert_eq!(
+            parse_csv_bytes(Path::new("b.csv"), b"\xef\xbb\xbfx,y\r\n3,4\r\n").unwrap(),
+            array![[3.0, 4.0]]
+        );
     }
 
     #[test]
