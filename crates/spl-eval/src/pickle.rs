@@ -112,6 +112,9 @@ impl<'a> Machine<'a> {
     /// The items above the last mark, removing them and the mark.
     fn pop_mark(&mut self) -> std::result::Result<Vec<usize>, String> {
         let m = self.marks.pop().ok_or("pickle has no mark to pop to")?;
+        if m > self.stack.len() {
+            return Err("pickle pops past a mark".into());
+        }
         Ok(self.stack.split_off(m))
     }
 
@@ -231,8 +234,11 @@ impl<'a> Machine<'a> {
                 b')' => self.push(Value::Tuple(vec![])),
                 0x85..=0x87 => {
                     let n = (op - 0x84) as usize;
-                    if self.stack.len() < n {
-                        return Err("pickle stack underflow".into());
+                    let floor = self.marks.last().copied().unwrap_or(0);
+                    if self.stack.len() < floor + n {
+                        return Err(format!(
+                            "TUPLE{n} at byte {at} takes {n} item(s) past a mark or the stack's bottom"
+                        ));
                     }
                     let items = self.stack.split_off(self.stack.len() - n);
                     self.push(Value::Tuple(items));
@@ -404,12 +410,76 @@ fn is_numpy_multiarray(m: &str) -> bool {
     matches!(m, "numpy.core.multiarray" | "numpy._core.multiarray")
 }
 
+/// How deep values may nest: VPR-Bench's files nest 4 deep (table, row,
+/// list of references, array), numpy's arrays at most 64 dimensions.
+const MAX_DEPTH: usize = 100;
+
+/// numpy's own limit on an array's dimensions (`NPY_MAXDIMS`).
+const MAX_RANK: usize = 64;
+
+/// Turns the machine's arena into [`Plain`] values, within bounds that a
+/// file cannot talk it out of: nesting at most [`MAX_DEPTH`] deep, no value
+/// that contains itself, and at most `budget` values made in all, so that a
+/// value shared through the memo many times (a list of the same list, twice
+/// over, sixty times) cannot expand to more than a small multiple of the
+/// file's size.
 struct Reader<'a> {
     arena: &'a [Value],
+    /// The pickle's size in bytes.
+    size: usize,
+    /// Values still allowed to be made.
+    budget: std::cell::Cell<usize>,
+    /// The containers being expanded now (a cycle revisits one).
+    active: std::cell::RefCell<Vec<bool>>,
 }
 
-impl Reader<'_> {
-    fn items(&self, i: usize) -> Option<&[usize]> {
+impl<'a> Reader<'a> {
+    /// A reader of `arena`, rebuilt from a pickle of `size` bytes.
+    fn new(arena: &'a [Value], size: usize) -> Self {
+        Reader {
+            arena,
+            size,
+            budget: std::cell::Cell::new(size.saturating_mul(4).saturating_add(1024)),
+            active: std::cell::RefCell::new(vec![false; arena.len()]),
+        }
+    }
+
+    /// Takes `n` values from the budget.
+    fn spend(&self, n: usize) -> std::result::Result<(), String> {
+        let left = self.budget.get();
+        if n > left {
+            return Err(format!(
+                "the pickle expands to more values than its {} bytes can hold (a value shared too often, a range or an array shape too large)",
+                self.size
+            ));
+        }
+        self.budget.set(left - n);
+        Ok(())
+    }
+
+    /// Runs `f` with container `i` marked as being expanded, refusing a
+    /// container met again inside itself and nesting past [`MAX_DEPTH`].
+    fn enter<T>(
+        &self,
+        i: usize,
+        depth: usize,
+        f: impl FnOnce() -> std::result::Result<T, String>,
+    ) -> std::result::Result<T, String> {
+        if depth > MAX_DEPTH {
+            return Err(format!("values nest deeper than {MAX_DEPTH} levels"));
+        }
+        if std::mem::replace(&mut self.active.borrow_mut()[i], true) {
+            return Err(format!(
+                "a {} contains itself (a cycle through the memo)",
+                kind(&self.arena[i])
+            ));
+        }
+        let out = f();
+        self.active.borrow_mut()[i] = false;
+        out
+    }
+
+    fn items(&self, i: usize) -> Option<&'a [usize]> {
         match &self.arena[i] {
             Value::List(v) | Value::Tuple(v) => Some(v),
             _ => None,
@@ -424,7 +494,7 @@ impl Reader<'_> {
         }
     }
 
-    fn bytes(&self, i: usize) -> std::result::Result<Vec<u8>, String> {
+    fn bytes(&self, i: usize, depth: usize) -> std::result::Result<Vec<u8>, String> {
         match &self.arena[i] {
             Value::Bytes(b) => Ok(b.clone()),
             // Python 2 str read as latin-1, as numpy's own loader does.
@@ -435,7 +505,7 @@ impl Reader<'_> {
             // Python 3 writing protocol 2: `_codecs.encode(text, "latin1")`.
             Value::Object { func, args, .. } => match (&self.arena[*func], self.items(*args)) {
                 (Value::Global(m, n), Some([text, ..])) if m == "_codecs" && n == "encode" => {
-                    self.bytes(*text)
+                    self.enter(i, depth, || self.bytes(*text, depth + 1))
                 }
                 // ... and empty bytes as `bytes()`.
                 (Value::Global(m, n), Some([]))
@@ -479,19 +549,34 @@ impl Reader<'_> {
             .and_then(|s| self.items(s).and_then(|t| t.get(1).copied()))
             .and_then(|o| self.text(o))
             .unwrap_or_else(|| "|".into());
+        let known = matches!(order.as_str(), "<" | ">" | "|" | "=")
+            && !code.is_empty()
+            && code.len() <= 8
+            && code.chars().all(|c| c.is_ascii_alphanumeric() || c == '?');
+        if !known {
+            return Err(format!(
+                "a numpy dtype {code:?} of byte order {order:?}, which numpy never writes"
+            ));
+        }
+        // '=' is the writer's native order: every machine numpy runs on
+        // that writes these files is little-endian.
+        let order = if order == "=" { "<".to_string() } else { order };
         Ok(format!("{order}{code}"))
     }
 
-    fn plain(&self, i: usize) -> std::result::Result<Plain, String> {
+    fn plain(&self, i: usize, depth: usize) -> std::result::Result<Plain, String> {
+        self.spend(1)?;
         match &self.arena[i] {
             Value::Int(v) => Ok(Plain::Int(*v)),
             Value::Bool(b) => Ok(Plain::Int(*b as i64)),
             Value::Float(f) => Ok(Plain::Float(*f)),
-            Value::List(v) | Value::Tuple(v) => Ok(Plain::Seq(
-                v.iter()
-                    .map(|&x| self.plain(x))
-                    .collect::<std::result::Result<_, _>>()?,
-            )),
+            Value::List(v) | Value::Tuple(v) => self.enter(i, depth, || {
+                Ok(Plain::Seq(
+                    v.iter()
+                        .map(|&x| self.plain(x, depth + 1))
+                        .collect::<std::result::Result<_, _>>()?,
+                ))
+            }),
             Value::Object { func, args, state } => {
                 let Value::Global(m, n) = &self.arena[*func] else {
                     return Err("a pickled call of something that is not a global".into());
@@ -499,7 +584,7 @@ impl Reader<'_> {
                 match (m.as_str(), n.as_str()) {
                     (m, "_reconstruct") if is_numpy_multiarray(m) => {
                         let s = state.ok_or("a numpy array without its state")?;
-                        self.array(s)
+                        self.enter(i, depth, || self.array(s, depth + 1))
                     }
                     (m, "scalar") if is_numpy_multiarray(m) => {
                         let a = self.items(*args).ok_or("numpy scalar without arguments")?;
@@ -507,8 +592,11 @@ impl Reader<'_> {
                             a.first().ok_or("numpy scalar without a dtype")?,
                             a.get(1).ok_or("numpy scalar without its bytes")?,
                         );
-                        let v = decode(&self.dtype(dt)?, &self.bytes(raw)?)?;
-                        v.into_iter().next().ok_or_else(|| "an empty numpy scalar".into())
+                        let v = decode(&self.dtype(dt)?, &self.bytes(raw, depth + 1)?)?;
+                        if v.len() != 1 {
+                            return Err(format!("a numpy scalar of {} values", v.len()));
+                        }
+                        Ok(v.into_iter().next().expect("one value"))
                     }
                     ("builtins" | "__builtin__", "range" | "xrange") => {
                         let a = self.items(*args).ok_or("range without arguments")?;
@@ -520,13 +608,22 @@ impl Reader<'_> {
                             [start, stop, step] if *step != 0 => (*start, *stop, *step),
                             _ => return Err("a range with bad arguments".into()),
                         };
-                        let mut v = Vec::new();
-                        let mut x = start;
-                        while (step > 0 && x < stop) || (step < 0 && x > stop) {
-                            v.push(Plain::Int(x));
-                            x += step;
+                        // Python's len(range(...)), in i128 so that nothing wraps.
+                        let (start, stop, step) = (start as i128, stop as i128, step as i128);
+                        let len = if step > 0 {
+                            (stop - start + step - 1).div_euclid(step)
+                        } else {
+                            (start - stop - step - 1).div_euclid(-step)
                         }
-                        Ok(Plain::Seq(v))
+                        .max(0);
+                        let len = usize::try_from(len)
+                            .map_err(|_| format!("a range of {len} values"))?;
+                        self.spend(len)?;
+                        Ok(Plain::Seq(
+                            (0..len as i128)
+                                .map(|k| Plain::Int((start + k * step) as i64))
+                                .collect(),
+                        ))
                     }
                     (m, n) => Err(format!(
                         "the pickle calls {m}.{n}, which is not part of a numpy array of numbers and lists"
@@ -539,37 +636,68 @@ impl Reader<'_> {
 
     /// An array's `__setstate__` tuple `(version, shape, dtype, fortran,
     /// data)` as nested sequences along its first axis.
-    fn array(&self, state: usize) -> std::result::Result<Plain, String> {
+    fn array(&self, state: usize, depth: usize) -> std::result::Result<Plain, String> {
         let s = self
             .items(state)
             .ok_or("a numpy array state that is not a tuple")?;
         let [_, shape, dtype, fortran, data] = s else {
             return Err(format!("a numpy array state of {} items (need 5)", s.len()));
         };
-        let shape: Vec<usize> = self
+        let shape = self
             .items(*shape)
-            .ok_or("a numpy array shape that is not a tuple")?
+            .ok_or("a numpy array shape that is not a tuple")?;
+        if shape.len() > MAX_RANK {
+            return Err(format!(
+                "a numpy array of {} dimensions (numpy allows {MAX_RANK})",
+                shape.len()
+            ));
+        }
+        let shape: Vec<usize> = shape
             .iter()
             .map(|&x| {
                 self.int(x)
                     .and_then(|v| usize::try_from(v).map_err(|_| "negative dimension".into()))
             })
             .collect::<std::result::Result<_, String>>()?;
+        // Every sequence `nest` makes, before anything is decoded: the
+        // product of each prefix of the shape, summed (checked).
+        let mut sequences = 0usize;
+        let mut prefix = 1usize;
+        for &d in &shape {
+            sequences = sequences
+                .checked_add(prefix)
+                .ok_or("an array shape whose size overflows")?;
+            prefix = prefix
+                .checked_mul(d)
+                .ok_or_else(|| format!("an array of shape {shape:?}, whose size overflows"))?;
+        }
+        let count = prefix;
+        self.spend(sequences)?;
         let fortran = self.int(*fortran)? != 0;
         let descr = self.dtype(*dtype)?;
         // `|O` or `|O8`: a list of Python objects; anything else raw numbers.
-        let flat: Vec<Plain> = if descr[1..].starts_with('O') {
+        let objects = descr[1..].starts_with('O');
+        let flat: Vec<Plain> = if objects {
             let items = self
                 .items(*data)
                 .ok_or("object array data that is not a list")?;
-            items
-                .iter()
-                .map(|&x| self.plain(x))
-                .collect::<std::result::Result<_, _>>()?
+            if items.len() != count {
+                return Err(format!(
+                    "array of shape {shape:?} holds {} elements",
+                    items.len()
+                ));
+            }
+            self.enter(*data, depth, || {
+                items
+                    .iter()
+                    .map(|&x| self.plain(x, depth + 1))
+                    .collect::<std::result::Result<_, _>>()
+            })?
         } else {
-            decode(&descr, &self.bytes(*data)?)?
+            let v = decode(&descr, &self.bytes(*data, depth)?)?;
+            self.spend(v.len())?;
+            v
         };
-        let count: usize = shape.iter().product();
         if flat.len() != count {
             return Err(format!(
                 "array of shape {shape:?} holds {} elements",
@@ -578,41 +706,51 @@ impl Reader<'_> {
         }
         // numpy pickles an object array's items in C order whatever its
         // layout (its iterator's order), and raw numbers in memory order.
-        Ok(nest(&flat, &shape, fortran && !descr[1..].starts_with('O')))
+        Ok(nest(flat, &shape, fortran && !objects))
     }
 }
 
-/// `flat` (C or Fortran order) as nested sequences of `shape`.
-fn nest(flat: &[Plain], shape: &[usize], fortran: bool) -> Plain {
-    fn build(flat: &[Plain], shape: &[usize], strides: &[usize], offset: usize) -> Plain {
+/// `flat` (C or Fortran order; as many values as `shape` holds, whose size
+/// the caller checked) as nested sequences of `shape`.
+fn nest(flat: Vec<Plain>, shape: &[usize], fortran: bool) -> Plain {
+    fn build(items: &mut impl Iterator<Item = Plain>, shape: &[usize]) -> Plain {
         match shape.split_first() {
-            None => flat[offset].clone(),
-            Some((&n, rest)) => Plain::Seq(
-                (0..n)
-                    .map(|i| build(flat, rest, &strides[1..], offset + i * strides[0]))
-                    .collect(),
-            ),
-        }
-    }
-    let mut strides = vec![1; shape.len()];
-    if fortran {
-        for d in 1..shape.len() {
-            strides[d] = strides[d - 1] * shape[d - 1];
-        }
-    } else {
-        for d in (0..shape.len().saturating_sub(1)).rev() {
-            strides[d] = strides[d + 1] * shape[d + 1];
+            None => items.next().expect("as many values as the shape holds"),
+            Some((&n, rest)) => Plain::Seq((0..n).map(|_| build(items, rest)).collect()),
         }
     }
     if shape.is_empty() {
-        return flat.first().cloned().unwrap_or(Plain::Seq(vec![]));
+        return flat.into_iter().next().unwrap_or(Plain::Seq(vec![]));
     }
-    build(flat, shape, &strides, 0)
+    if !fortran || shape.len() < 2 {
+        return build(&mut flat.into_iter(), shape);
+    }
+    // Fortran order: element (i0, i1, …) at i0 + n0·(i1 + n1·(…)); visit the
+    // elements in C order and take each from its Fortran place.
+    let mut strides = vec![1usize; shape.len()];
+    for d in 1..shape.len() {
+        strides[d] = strides[d - 1] * shape[d - 1];
+    }
+    let mut index = vec![0usize; shape.len()];
+    let c_order = (0..flat.len()).map(|_| {
+        let at: usize = index.iter().zip(&strides).map(|(i, s)| i * s).sum();
+        for d in (0..shape.len()).rev() {
+            index[d] += 1;
+            if index[d] < shape[d] {
+                break;
+            }
+            index[d] = 0;
+        }
+        flat[at].clone()
+    });
+    build(&mut c_order.collect::<Vec<_>>().into_iter(), shape)
 }
 
 /// Numbers from raw array bytes of dtype `descr` (`<i8`, `>i4`, `|u1`, `<f8`…).
 fn decode(descr: &str, raw: &[u8]) -> std::result::Result<Vec<Plain>, String> {
-    let (order, code) = descr.split_at(1);
+    let (order, code) = descr
+        .split_at_checked(1)
+        .ok_or_else(|| format!("unsupported dtype {descr:?}"))?;
     let big = order == ">";
     let (kind, size): (char, usize) = match code {
         "b1" | "?" => ('u', 1),
@@ -670,37 +808,60 @@ fn as_index(p: &Plain) -> std::result::Result<usize, String> {
     }
 }
 
-/// Reads a VPR-Bench ground-truth file: a `.npy` object array whose rows are
-/// `[query index, correct reference index or list of them]` (numpy's pickle,
-/// from Python 2 or 3, numpy 1 or 2). Returns, per query index, its sorted,
-/// deduplicated correct reference indices; the vector is as long as the
-/// largest query index + 1, and a query not listed has none.
+/// The most query frames a ground-truth table may name when the caller does
+/// not say how many the query has: no traversal has a million frames, and a
+/// table that long (24 MB) is the most a file can make this reader allocate.
+pub const MAX_QUERY_FRAMES: usize = 1 << 20;
+
+/// Reads a VPR-Bench ground-truth file: [`parse_vpr_bench`] of its bytes.
+pub fn read_vpr_bench(path: &Path, n_query: Option<usize>) -> Result<Vec<Vec<usize>>> {
+    let bytes = std::fs::read(path).map_err(|e| spl_core::Error::io(path, e))?;
+    parse_vpr_bench(path, &bytes, n_query)
+}
+
+/// Reads the bytes of a VPR-Bench ground-truth file (`path` names it in
+/// errors): a `.npy` object array whose rows are `[query index, correct
+/// reference index or list of them]` (numpy's pickle, from Python 2 or 3,
+/// numpy 1 or 2). Returns, per query index, its sorted, deduplicated
+/// correct reference indices; the vector is as long as the largest query
+/// index + 1, and a query not listed has none.
+///
+/// A query index must be below `n_query` (the query's frames) when it is
+/// given, below [`MAX_QUERY_FRAMES`] when not; it is checked before
+/// anything is allocated for it.
 ///
 /// Errors name the file and the row: not a pickled object array, a row that
-/// is not a pair, a query listed twice, negative or fractional indices.
-pub fn read_vpr_bench(path: &Path) -> Result<Vec<Vec<usize>>> {
+/// is not a pair, a query listed twice or out of range, negative or
+/// fractional indices; and anything in the pickle that is malformed or
+/// declares more than the file holds.
+pub fn parse_vpr_bench(
+    path: &Path,
+    bytes: &[u8],
+    n_query: Option<usize>,
+) -> Result<Vec<Vec<usize>>> {
     let bad = |reason: String| Error::Parse {
         path: path.into(),
         line: 0,
         reason,
     };
-    let bytes = std::fs::read(path).map_err(|e| spl_core::Error::io(path, e))?;
-    let h = spl_core::npy::raw_header(path, &bytes)?;
+    let h = spl_core::npy::raw_header(path, bytes)?;
     if h.descr != "|O" {
         return Err(bad(format!(
             "dtype {:?}: a VPR-Bench ground truth is an object array ('|O', saved with allow_pickle=True)",
             h.descr
         )));
     }
-    let (arena, root) = Machine::new(&bytes[h.data_offset..])
+    let pickle = &bytes[h.data_offset..];
+    let (arena, root) = Machine::new(pickle)
         .run()
         .map_err(|e| bad(format!("reading its pickle: {e}")))?;
-    let table = Reader { arena: &arena }
-        .plain(root)
+    let table = Reader::new(&arena, pickle.len())
+        .plain(root, 0)
         .map_err(|e| bad(format!("reading its pickle: {e}")))?;
     let Plain::Seq(rows) = table else {
         return Err(bad("the array is not a table of rows".into()));
     };
+    let limit = n_query.unwrap_or(MAX_QUERY_FRAMES);
     let mut out: Vec<Option<Vec<usize>>> = Vec::new();
     for (i, row) in rows.iter().enumerate() {
         let row_err = |r: String| bad(format!("row {i}: {r}"));
@@ -714,6 +875,14 @@ pub fn read_vpr_bench(path: &Path) -> Result<Vec<Vec<usize>>> {
             )));
         };
         let q = as_index(q).map_err(|e| row_err(format!("query: {e}")))?;
+        if q >= limit {
+            return Err(row_err(match n_query {
+                Some(n) => format!("query {q} is listed, but the query has {n} frames (0..{n})"),
+                None => {
+                    format!("query {q} is past any traversal's frames (at most {MAX_QUERY_FRAMES})")
+                }
+            }));
+        }
         let mut refs: Vec<usize> = match refs {
             Plain::Seq(v) => v
                 .iter()
@@ -743,7 +912,7 @@ mod tests {
     fn hand_written_list_pickle() {
         let p = b"\x80\x02]q\x00(K\x00]q\x01(K\x01K\x02ee.";
         let (arena, root) = Machine::new(p).run().unwrap();
-        let v = Reader { arena: &arena }.plain(root).unwrap();
+        let v = Reader::new(&arena, p.len()).plain(root, 0).unwrap();
         assert_eq!(
             v,
             Plain::Seq(vec![
@@ -758,7 +927,7 @@ mod tests {
         // l = []; memo; then [l, l] after appending 7 to l.
         let p = b"\x80\x02]q\x00K\x07ah\x00\x86.";
         let (arena, root) = Machine::new(p).run().unwrap();
-        let v = Reader { arena: &arena }.plain(root).unwrap();
+        let v = Reader::new(&arena, p.len()).plain(root, 0).unwrap();
         let l = Plain::Seq(vec![Plain::Int(7)]);
         assert_eq!(v, Plain::Seq(vec![l.clone(), l]));
     }
@@ -778,7 +947,7 @@ mod tests {
     fn fortran_order_nesting() {
         let flat: Vec<Plain> = (0..6).map(Plain::Int).collect();
         // Fortran [2 × 3]: element (i, j) at j*2 + i.
-        let Plain::Seq(rows) = nest(&flat, &[2, 3], true) else {
+        let Plain::Seq(rows) = nest(flat, &[2, 3], true) else {
             panic!()
         };
         assert_eq!(
@@ -801,7 +970,7 @@ mod tests {
         assert_eq!(files.len(), 5);
         for (name, want) in files {
             let want: Vec<Vec<usize>> = serde_json::from_value(want.clone()).unwrap();
-            let got = read_vpr_bench(&fixtures().join(name)).unwrap();
+            let got = read_vpr_bench(&fixtures().join(name), None).unwrap();
             assert_eq!(got, want, "{name}");
         }
     }
@@ -820,8 +989,8 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("gt.npy");
         std::fs::write(&p, old).unwrap();
-        let want = read_vpr_bench(&fixtures().join("protocol2.npy")).unwrap();
-        assert_eq!(read_vpr_bench(&p).unwrap(), want);
+        let want = read_vpr_bench(&fixtures().join("protocol2.npy"), None).unwrap();
+        assert_eq!(read_vpr_bench(&p, None).unwrap(), want);
     }
 
     #[test]
@@ -829,7 +998,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("scores.npy");
         spl_core::npy::write_f32(&p, &ndarray::Array2::<f32>::zeros((2, 2))).unwrap();
-        let e = read_vpr_bench(&p).unwrap_err().to_string();
+        let e = read_vpr_bench(&p, None).unwrap_err().to_string();
         assert!(
             e.contains("scores.npy") && e.contains("object array"),
             "{e}"
@@ -838,18 +1007,203 @@ mod tests {
         let bytes = std::fs::read(fixtures().join("lists.npy")).unwrap();
         let p = d.path().join("cut.npy");
         std::fs::write(&p, &bytes[..bytes.len() - 40]).unwrap();
-        let e = read_vpr_bench(&p).unwrap_err().to_string();
+        let e = read_vpr_bench(&p, None).unwrap_err().to_string();
         assert!(
             e.contains("cut.npy") && e.contains("truncated pickle"),
             "{e}"
         );
     }
 
+    /// `pickle` behind a `.npy` header of an object array.
+    fn npy_of(pickle: &[u8]) -> Vec<u8> {
+        let dict = "{'descr': '|O', 'fortran_order': False, 'shape': (1,), }\n";
+        let mut b = b"\x93NUMPY\x01\x00".to_vec();
+        b.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+        b.extend_from_slice(dict.as_bytes());
+        b.extend_from_slice(pickle);
+        b
+    }
+
+    /// Parses `pickle` as a ground-truth file and returns its error, which
+    /// must name the file and come quickly.
+    fn hostile(pickle: &[u8]) -> String {
+        let t = std::time::Instant::now();
+        let e = parse_vpr_bench(Path::new("gt_hostile.npy"), &npy_of(pickle), None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            t.elapsed().as_secs_f64() < 1.0,
+            "{e}: took {:?}",
+            t.elapsed()
+        );
+        assert!(e.contains("gt_hostile.npy"), "{e}");
+        e
+    }
+
+    /// Numbers of the globals a numpy pickle names, for hand-made arrays.
+    const RECONSTRUCT: &[u8] = b"cnumpy._core.multiarray\n_reconstruct\n";
+
+    /// Deep nesting overflowed the stack (it recursed once per level).
+    #[test]
+    fn deep_nesting_is_an_error_not_a_stack_overflow() {
+        let mut p = b"\x80\x02".to_vec();
+        p.extend(std::iter::repeat_n(b']', 200_000));
+        p.extend(std::iter::repeat_n(b'a', 199_999));
+        p.push(b'.');
+        let e = hostile(&p);
+        assert!(e.contains("deeper than 100"), "{e}");
+    }
+
+    /// A list that contains itself (memo + APPEND) recursed forever.
+    #[test]
+    fn a_list_that_contains_itself_is_an_error() {
+        // l = []; memo 0; l.append(l) via BINGET; also through APPENDS.
+        for p in [
+            &b"\x80\x02]q\x00h\x00a."[..],
+            b"\x80\x02]q\x00(h\x00h\x00e.",
+            b"\x80\x02]\x94(K\x00]h\x00\x86e.",
+        ] {
+            let e = hostile(p);
+            assert!(e.contains("contains itself"), "{e}");
+        }
+    }
+
+    /// A list of the same list, doubled sixty times through the memo,
+    /// expanded to 2^60 values.
+    #[test]
+    fn a_value_shared_exponentially_is_an_error_within_the_budget() {
+        let mut p = b"\x80\x02K\x01".to_vec();
+        for _ in 0..60 {
+            // x -> (x, x)
+            p.extend_from_slice(b"q\x00h\x00\x86");
+        }
+        p.push(b'.');
+        let e = hostile(&p);
+        assert!(e.contains("more values than its"), "{e}");
+    }
+
+    /// A range of 2^62 values, and one whose step wrapped past i64::MAX,
+    /// looped for ever or allocated without bound.
+    #[test]
+    fn huge_and_wrapping_ranges_are_errors() {
+        let range = |args: &[u8]| {
+            let mut p = b"\x80\x02c__builtin__\nrange\n(".to_vec();
+            p.extend_from_slice(args);
+            p.extend_from_slice(b"tR.");
+            p
+        };
+        // range(0, 2**62); range(i64::MAX - 1, i64::MAX, 2**62).
+        let big = range(b"K\x00\x8a\x08\x00\x00\x00\x00\x00\x00\x00\x40");
+        let e = hostile(&big);
+        assert!(e.contains("more values than its"), "{e}");
+        let wrap = range(
+            b"\x8a\x08\xfe\xff\xff\xff\xff\xff\xff\x7f\x8a\x08\xff\xff\xff\xff\xff\xff\xff\x7f\x8a\x08\x00\x00\x00\x00\x00\x00\x00\x40",
+        );
+        let (arena, root) = Machine::new(&wrap).run().unwrap();
+        let v = Reader::new(&arena, wrap.len()).plain(root, 0).unwrap();
+        assert_eq!(v, Plain::Seq(vec![Plain::Int(i64::MAX - 1)]));
+        // Python's own lengths, negative steps included.
+        for (args, want) in [
+            (&b"K\x0aK\x00J\xfd\xff\xff\xff"[..], vec![10, 7, 4, 1]),
+            (b"K\x00K\x0aK\x03", vec![0, 3, 6, 9]),
+            (b"K\x05K\x01", vec![]),
+        ] {
+            let p = range(args);
+            let (arena, root) = Machine::new(&p).run().unwrap();
+            let v = Reader::new(&arena, p.len()).plain(root, 0).unwrap();
+            assert_eq!(v, Plain::Seq(want.into_iter().map(Plain::Int).collect()));
+        }
+    }
+
+    /// An array state `(1, shape, dtype, False, data)` with `shape` and
+    /// `data` as pickle bytes.
+    fn array(shape: &[u8], descr: &[u8], data: &[u8]) -> Vec<u8> {
+        let mut p = b"\x80\x02".to_vec();
+        p.extend_from_slice(RECONSTRUCT);
+        p.extend_from_slice(b")R(K\x01(");
+        p.extend_from_slice(shape);
+        p.extend_from_slice(b"tcnumpy\ndtype\n(X");
+        p.extend_from_slice(&(descr.len() as u32).to_le_bytes());
+        p.extend_from_slice(descr);
+        p.extend_from_slice(b"tR\x89");
+        p.extend_from_slice(data);
+        p.extend_from_slice(b"tb.");
+        p
+    }
+
+    /// Shapes whose product overflows, or that declare rows of nothing
+    /// by the billion, allocated (or wrapped to a small product).
+    #[test]
+    fn array_shapes_that_overflow_or_expand_are_errors() {
+        let huge = b"\x8a\x08\x00\x00\x00\x00\x00\x00\x00\x40"; // 2**62
+        let mut shape = huge.to_vec();
+        shape.extend_from_slice(b"K\x04");
+        let e = hostile(&array(&shape, b"i8", b"C\x00"));
+        assert!(e.contains("overflows"), "{e}");
+        // 2**62 rows of zero columns: no data, but 2**62 sequences.
+        let mut shape = huge.to_vec();
+        shape.extend_from_slice(b"K\x00");
+        let e = hostile(&array(&shape, b"i8", b"C\x00"));
+        assert!(e.contains("more values than its"), "{e}");
+        // 65 dimensions.
+        let e = hostile(&array(
+            &b"K\x01".repeat(65),
+            b"i8",
+            b"C\x08\x00\x00\x00\x00\x00\x00\x00\x00",
+        ));
+        assert!(e.contains("65 dimensions"), "{e}");
+        // A real small array still reads.
+        let p = array(b"K\x02", b"i1", b"C\x02\x05\xff");
+        let (arena, root) = Machine::new(&p).run().unwrap();
+        let v = Reader::new(&arena, p.len()).plain(root, 0).unwrap();
+        assert_eq!(v, Plain::Seq(vec![Plain::Int(5), Plain::Int(-1)]));
+    }
+
+    /// A dtype with an empty or non-ASCII code panicked on slicing it.
+    #[test]
+    fn malformed_dtypes_are_errors_not_panics() {
+        for descr in [&b""[..], "é".as_bytes(), b"O\xc3\xa9"] {
+            let e = hostile(&array(b"K\x01", descr, b"C\x00"));
+            assert!(e.contains("dtype"), "{descr:?}: {e}");
+        }
+    }
+
+    /// TUPLE2 reaching below a mark made the next pop-to-mark slice past
+    /// the stack's end.
+    #[test]
+    fn tuples_that_reach_past_a_mark_are_errors_not_panics() {
+        for p in [
+            &b"\x80\x02K\x01(K\x02\x86t."[..],
+            b"\x80\x02(\x85.",
+            b"\x80\x02K\x01K\x02(\x87l.",
+        ] {
+            let e = hostile(p);
+            assert!(e.contains("past a mark"), "{p:?}: {e}");
+        }
+    }
+
+    /// A query index of 10^15 allocated a table of 10^15 entries.
+    #[test]
+    fn a_huge_query_index_is_refused_before_any_allocation() {
+        // [[10**15, [1]]]
+        let p = b"\x80\x02](]q\x00(\x8a\x07\x00\x80\xc6\xa4~\x8d\x03]K\x01aeae.";
+        let e = hostile(p);
+        assert!(e.contains("query 1000000000000000 is past"), "{e}");
+        let e = parse_vpr_bench(Path::new("gt.npy"), &npy_of(p), Some(200))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the query has 200 frames"), "{e}");
+        // [[3, [1]]] within 200 frames reads.
+        let p = b"\x80\x02](](K\x03]K\x01aeae.";
+        let got = parse_vpr_bench(Path::new("gt.npy"), &npy_of(p), Some(200)).unwrap();
+        assert_eq!(got, vec![vec![], vec![], vec![], vec![1]]);
+    }
+
     #[test]
     fn unknown_globals_are_refused() {
         let p = b"\x80\x02cos\nsystem\nq\x00X\x02\x00\x00\x00ls\x85R.";
         let (arena, root) = Machine::new(p).run().unwrap();
-        let e = Reader { arena: &arena }.plain(root).unwrap_err();
+        let e = Reader::new(&arena, p.len()).plain(root, 0).unwrap_err();
         assert!(e.contains("os.system"), "{e}");
     }
 }

@@ -438,13 +438,13 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
                 }
                 (None, Some(p)) => {
                     inputs.push(InputFile::hash("", "ground-truth", p)?);
-                    let mut map = io::read_ground_truth(p)
-                        .with_context(|| format!("--ground-truth {}", p.display()))?;
                     let n_frames = frames
                         .query
                         .as_ref()
                         .and_then(|f| f.last().map(|&l| l + 1))
                         .unwrap_or(n_query);
+                    let mut map = io::read_ground_truth_for(p, Some(n_frames))
+                        .with_context(|| format!("--ground-truth {}", p.display()))?;
                     if let Some(q) = (n_frames..map.len()).find(|&q| !map[q].is_empty()) {
                         bail!(
                             "--ground-truth {}: query {q} is listed, but the query has {n_frames} frames (0..{n_frames})",
