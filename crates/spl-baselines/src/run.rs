@@ -3,10 +3,16 @@
 //! `run.json` into an output folder.
 //!
 //! The binary only parses arguments into a [`RunConfig`]; everything else is
-//! here, where tests reach it. Outputs are written atomically (a temporary file
-//! beside the target, then a rename) and never over existing files unless
-//! `force` is set. The check for existing outputs, like every parameter check,
-//! happens before any work.
+//! here, where tests reach it. The outputs are one unit
+//! ([`spl_core::staging::RunOutput`]): the run claims the output folder
+//! before any work (a second run on the same folder fails at once, naming
+//! the first one's pid), writes its three files into a staging folder beside
+//! it and swaps that in whole when all three are written, so the folder
+//! always holds one complete run. Existing outputs are never replaced unless
+//! `force` is set. `run.json` records the run's id and the SHA-256 of
+//! `scores.npy` and `matches.csv` (`"run_id"`, `"run_files"`), by which
+//! `spl-eval` refuses a folder that mixes two runs. The claim and the check
+//! for existing outputs, like every parameter check, happen before any work.
 //!
 //! Frames and rows: matching runs over descriptor *rows*. When `spl-extract
 //! --skip-bad` left unreadable images out, row `r` is not frame `r` of the
@@ -110,6 +116,8 @@ pub struct RunSummary {
     pub out: PathBuf,
     /// The original frames of the rows, as written into `run.json`.
     pub frames: RunFrames,
+    /// The run's id (`run.json`'s `"run_id"`).
+    pub run_id: String,
 }
 
 enum Validated {
@@ -282,18 +290,13 @@ fn attach_positions(m: &Validated, r: &Loaded, q: &Loaded) -> spl_core::Result<O
     Ok(Some(f.clone().with_positions(rows(rp, r)?, rows(qp, q)?)?))
 }
 
-/// Refuses to overwrite outputs unless `force`.
-fn check_outputs(out: &Path, force: bool) -> Result<()> {
-    if force {
-        return Ok(());
-    }
-    for name in OUTPUTS {
-        let p = out.join(name);
-        if p.exists() {
-            return Err(Error::OutputExists { path: p });
-        }
-    }
-    Ok(())
+/// Claims the output folder and opens its staging folder; existing outputs
+/// are refused unless `force`.
+fn begin_outputs(out: &Path, force: bool) -> Result<spl_core::staging::RunOutput> {
+    spl_core::staging::RunOutput::begin(out, &OUTPUTS, force).map_err(|e| match e {
+        spl_core::Error::Exists { path } => Error::OutputExists { path },
+        e => e.into(),
+    })
 }
 
 /// Whether `m` can run on a precomputed matrix of `kind` (checked before loading it).
@@ -361,10 +364,10 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     let t0 = Instant::now();
     let mut method = cfg.method.check(cfg.progress.clone())?;
     let pixel = cfg.pixel.check()?;
-    check_outputs(&cfg.out, cfg.force)?;
     if let MatchInputs::Matrix { kind, .. } = &cfg.inputs {
         check_matrix_input(&method, *kind)?;
     }
+    let mut outputs = begin_outputs(&cfg.out, cfg.force)?;
 
     let (output, inputs_record, frames, load_s) = match &cfg.inputs {
         MatchInputs::Traversals { reference, query } => {
@@ -413,9 +416,10 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     }
 
     let t = Instant::now();
-    std::fs::create_dir_all(&cfg.out).map_err(|e| spl_core::Error::io(&cfg.out, e))?;
-    write_scores(&cfg.out.join("scores.npy"), &output.scores.scores)?;
-    output.matches.write_csv(&cfg.out.join("matches.csv"))?;
+    write_scores(&outputs.path("scores.npy"), &output.scores.scores)?;
+    outputs.add("scores.npy")?;
+    output.matches.write_csv(&outputs.path("matches.csv"))?;
+    outputs.add("matches.csv")?;
     let write_s = t.elapsed().as_secs_f64();
 
     let (n_ref, n_q) = output.scores.scores.dim();
@@ -449,11 +453,10 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
         r.resolve("threads", rayon::current_num_threads());
         r.insert_into(&mut sidecar);
     }
-    let text = serde_json::to_string_pretty(&sidecar).expect("json serialises");
-    spl_core::write_atomic(&cfg.out.join("run.json"), |w| {
-        w.write_all(text.as_bytes())?;
-        w.write_all(b"\n")
-    })?;
+    outputs.write_run_json("run.json", &sidecar)?;
+    let run_id = outputs.run_id().to_string();
+    // The three files, complete, replace the folder's old run in one step.
+    outputs.commit()?;
     Ok(RunSummary {
         method: matcher.name(),
         n_reference: n_ref,
@@ -462,6 +465,7 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
         match_seconds: match_s,
         out: cfg.out.clone(),
         frames,
+        run_id,
     })
 }
 

@@ -50,6 +50,25 @@ pub enum Error {
         value: String,
         reason: String,
     },
+    /// A run folder that another live process is writing
+    /// ([`crate::staging::Claim`]).
+    #[error(
+        "{path}: another run{} is writing this folder (its claim: {lock}); wait for it to \
+         finish or choose another --out",
+        pid.map_or(String::new(), |p| format!(" (pid {p})"))
+    )]
+    Busy {
+        path: PathBuf,
+        pid: Option<u32>,
+        lock: PathBuf,
+    },
+    /// An output that exists, without permission to overwrite it.
+    #[error("{path}: output exists; pass --force to overwrite")]
+    Exists { path: PathBuf },
+    /// A file of a run folder that its `run.json` does not name as its
+    /// run's ([`crate::staging::RunManifest`]).
+    #[error("{path}: {reason}")]
+    MixedRun { path: PathBuf, reason: String },
 }
 
 /// Result alias for this crate.

@@ -8,7 +8,8 @@
 //! descriptor row ([`frames`]), the image folders every tool lists frames
 //! from ([`images`]), the positions CSV the tools exchange ([`positions`]),
 //! and the query position
-//! models (noise, drift, offset, speed changes) of [`perturb`]. It must not depend on
+//! models (noise, drift, offset, speed changes) of [`perturb`], and run folders
+//! written and swapped in as one unit ([`staging`]). It must not depend on
 //! libtorch, on image decoding or on any other crate of the workspace.
 
 pub mod atomic;
@@ -23,6 +24,7 @@ pub mod positions;
 pub mod record;
 pub mod safetensors;
 pub mod scores;
+pub mod staging;
 pub mod text;
 
 pub use atomic::{sha256_file, write_atomic};

@@ -58,6 +58,18 @@ impl ScoreMatrix {
         Ok(ScoreMatrix::new(crate::npy::read_f32_2d(path)?))
     }
 
+    /// [`ScoreMatrix::read_npy`] of a file's bytes, `path` naming it in errors.
+    pub fn parse_npy(path: &Path, bytes: &[u8]) -> Result<Self> {
+        let a = crate::npy::parse_f32(path, bytes)?;
+        let got = format!("{:?}", a.shape());
+        let a = a.into_dimensionality().map_err(|_| Error::Shape {
+            what: path.display().to_string(),
+            expected: "2-D [rows, columns]".into(),
+            got,
+        })?;
+        Ok(ScoreMatrix::new(a))
+    }
+
     /// Writes the matrix as `float32` `.npy`, atomically.
     pub fn write_npy(&self, path: &Path) -> Result<()> {
         crate::npy::write_f32(path, &self.scores)
@@ -117,6 +129,11 @@ impl Matches {
     /// listed in order 0, 1, 2, … with no gaps.
     pub fn read_csv(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Matches::parse_csv(path, &text)
+    }
+
+    /// [`Matches::read_csv`] of a file's text, `path` naming it in errors.
+    pub fn parse_csv(path: &Path, text: &str) -> Result<Self> {
         let csv_err = |line: usize, reason: String| Error::Csv {
             path: path.to_path_buf(),
             line,

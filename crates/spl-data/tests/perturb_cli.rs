@@ -310,10 +310,12 @@ fn seeded_runs_are_identical_and_seeds_differ() {
             "{name} differs between two runs with one seed"
         );
     }
-    // perturbation.json too, but for its run record (the time, the command line).
+    // perturbation.json too, but for its run record (the time, the command
+    // line) and its run's id.
     let without_record = |dir: &Path| {
         let mut j = read_outputs(dir).json;
         assert!(j.as_object_mut().unwrap().remove("record").is_some());
+        assert!(j.as_object_mut().unwrap().remove("run_id").is_some());
         j
     };
     assert_eq!(without_record(&a), without_record(&b));

@@ -41,6 +41,7 @@ pub mod report;
 pub mod tables;
 pub use report::{Experiment, InputFile, Outputs, Provenance, Report};
 pub mod io;
+pub mod method_dir;
 pub mod pickle;
 pub mod plot;
 pub mod strip;

@@ -34,6 +34,17 @@ impl InputFile {
             bytes,
         })
     }
+
+    /// Names `path` by `bytes`, its content as read (no second read).
+    pub fn of_bytes(method: &str, role: &str, path: &Path, bytes: &[u8]) -> Self {
+        InputFile {
+            method: method.into(),
+            role: role.into(),
+            path: path.display().to_string(),
+            sha256: spl_core::staging::sha256_hex(bytes),
+            bytes: bytes.len() as u64,
+        }
+    }
 }
 
 /// What experiment the inputs come from (free text given by the caller).

@@ -29,7 +29,6 @@ pub mod localize;
 pub mod network;
 pub mod optim;
 pub mod positions;
-mod staging;
 pub mod train;
 pub mod windows;
 

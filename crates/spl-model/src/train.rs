@@ -17,8 +17,10 @@
 //! A run resumes from `checkpoint/` and continues bit-for-bit as the
 //! uninterrupted run would on the same machine and thread count; settings
 //! that differ from the checkpoint's are refused, each named with both values.
+//! A run claims its folder first ([`spl_core::staging::Claim`]): a second
+//! training into the same folder fails at once, naming the first one's pid.
 //! `force` over an existing run trains beside it and swaps the finished run
-//! in (see the private `staging` module), so a kill never leaves the folder without a
+//! in ([`spl_core::staging`]), so a kill never leaves the folder without a
 //! complete run. Training whose loss or weights stop being finite stops with
 //! [`Error::Diverged`] before anything of the diverged epoch is written.
 //!
@@ -36,11 +38,11 @@ use crate::error::{Error, Result};
 use crate::network::{Frames, Model, Windows};
 use crate::optim::{Adam, AdamParams, Plateau, PlateauParams};
 use crate::positions::PositionTransform;
-use crate::staging::{self, Staging};
 use crate::windows::{check_tw, n_windows};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
+use spl_core::staging::{self, Claim, Staging};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -804,7 +806,9 @@ impl TrainRun {
         device: Device,
         mut on_epoch: impl FnMut(&EpochLog, u64),
     ) -> Result<CheckpointMeta> {
-        // What a killed `force` run left beside the folder.
+        // One run at a time in a folder; then what a killed `force` run
+        // left beside it.
+        let _claim = Claim::take(&self.out)?;
         staging::recover(&self.out, &RUN_FILES)?;
         self.check_out()?;
         let frames = self

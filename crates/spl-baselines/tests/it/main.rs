@@ -2,12 +2,14 @@
 //! the real `spl-match` binary on small fixtures ([`cli`]), ISM against its
 //! authors' code ([`ism`]), MCN against the Python ports of its model
 //! ([`mcn`]), VPR against its authors' C++ code ([`vpr`]) and the methods on real Nordland data from the offline mirror
-//! ([`nordland`]); the helpers they share are here.
+//! ([`nordland`]), and the output folder as one unit ([`outputs`]); the
+//! helpers they share are here.
 
 mod cli;
 mod ism;
 mod mcn;
 mod nordland;
+mod outputs;
 mod vpr;
 
 use std::process::{Command, Output};

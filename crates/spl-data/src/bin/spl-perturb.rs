@@ -41,7 +41,8 @@ synthetic positions whose units mean nothing (Gardens Point's lie in [0,1]). The
 recorded. Speed, drift and noise draw from separate streams of --seed, so changing one model's value
 leaves the others' draws unchanged; the same inputs and flags give byte-identical outputs.
 
-Outputs (each written atomically) in DIR:
+Outputs in DIR, written beside it and swapped in together (a kill leaves the previous ones
+whole; a second run on a DIR being written fails at once, naming the first one's pid):
   descriptors.npy     float32 [M × D], row i = input row query_map[i]
   positions.csv       perturbed positions, `x,y` rows without header, full precision
   query_map.csv       `query,reference`: output frame → original frame (for
@@ -223,17 +224,23 @@ fn write_query_map(path: &Path, frames: &[usize]) -> Result<()> {
 fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
     let pert = perturbation(cli)?;
 
-    let outputs =
-        [OUT_DESCRIPTORS, OUT_POSITIONS, OUT_QUERY_MAP, OUT_JSON].map(|f| cli.out.join(f));
-    if !cli.force {
-        if let Some(existing) = outputs.iter().find(|p| p.exists()) {
-            bail!(
-                "{} already exists; pass --force to overwrite the outputs in {}",
-                existing.display(),
-                cli.out.display()
-            );
-        }
-    }
+    // The folder is claimed before any work (a second run on it fails at
+    // once, naming this one's pid); the four files are written beside it and
+    // swapped in together, and perturbation.json records the run's id and
+    // the others' SHA-256.
+    let mut run = spl_core::staging::RunOutput::begin(
+        &cli.out,
+        &[OUT_DESCRIPTORS, OUT_POSITIONS, OUT_QUERY_MAP, OUT_JSON],
+        cli.force,
+    )
+    .map_err(|e| match e {
+        spl_core::Error::Exists { path } => anyhow::anyhow!(
+            "{} already exists; pass --force to overwrite the outputs in {}",
+            path.display(),
+            cli.out.display()
+        ),
+        e => e.into(),
+    })?;
 
     let descriptors = spl_core::npy::read_f32_2d(&cli.descriptors)
         .with_context(|| format!("--descriptors {}", cli.descriptors.display()))?;
@@ -345,20 +352,22 @@ fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
         },
     });
 
-    std::fs::create_dir_all(&cli.out).with_context(|| format!("--out {}", cli.out.display()))?;
-    spl_core::npy::write_f32(&outputs[0], &out.descriptors)?;
-    spl_core::positions::write(&outputs[1], out.positions.view())?;
+    spl_core::npy::write_f32(&run.path(OUT_DESCRIPTORS), &out.descriptors)?;
+    run.add(OUT_DESCRIPTORS)?;
+    spl_core::positions::write(&run.path(OUT_POSITIONS), out.positions.view())?;
+    run.add(OUT_POSITIONS)?;
     // The map names original frames, which the reference is aligned with.
     let original: Vec<usize> = match &row_frames {
         None => out.frames.clone(),
         Some(f) => out.frames.iter().map(|&r| f[r]).collect(),
     };
-    write_query_map(&outputs[2], &original)?;
+    write_query_map(&run.path(OUT_QUERY_MAP), &original)?;
+    run.add(OUT_QUERY_MAP)?;
     run_record.resolve("perturbation", &pert);
     run_record.resolve("scale", out.scale);
     run_record.insert_into(&mut record);
-    let json = serde_json::to_string_pretty(&record)?;
-    spl_core::write_atomic(&outputs[3], |w| writeln!(w, "{json}"))?;
+    run.write_run_json(OUT_JSON, &record)?;
+    run.commit()?;
 
     println!(
         "{}: {m} frames from {n} ({skipped} skipped, {repeats} repeats); noise σ {}, drift {}, \

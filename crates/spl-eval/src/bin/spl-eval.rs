@@ -262,13 +262,14 @@ fn split_label(s: &str, flag: &str) -> Result<(String, PathBuf)> {
     }
 }
 
-/// A method's label and files (a `run.json` beside them is hashed into the report).
+/// A method's label and files: a folder (`--method`, read as one run by
+/// [`spl_eval::method_dir::read`]) or files given one by one.
 #[derive(Default)]
 struct MethodFiles {
     label: String,
+    dir: Option<PathBuf>,
     scores: Option<PathBuf>,
     matches: Option<PathBuf>,
-    run: Option<PathBuf>,
 }
 
 /// Per label, in order of first appearance.
@@ -312,21 +313,7 @@ fn method_files(a: &EvaluateArgs) -> Result<Vec<MethodFiles>> {
         if !dir.is_dir() {
             bail!("--method {label}={}: not a folder", dir.display());
         }
-        let (sc, ma, run) = (
-            dir.join("scores.npy"),
-            dir.join("matches.csv"),
-            dir.join("run.json"),
-        );
-        if !sc.is_file() && !ma.is_file() {
-            bail!(
-                "--method {label}={}: holds neither scores.npy nor matches.csv",
-                dir.display()
-            );
-        }
-        let e = slot(&mut out, &label);
-        e.scores = sc.is_file().then_some(sc);
-        e.matches = ma.is_file().then_some(ma);
-        e.run = run.is_file().then_some(run);
+        slot(&mut out, &label).dir = Some(dir);
     }
     for s in &a.scores {
         let (label, p) = split_label(s, "--scores")?;
@@ -350,25 +337,35 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     let mut clock = Clock::new(a.timings);
     let mut inputs = Vec::new();
     let mut methods = Vec::new();
+    // Notes on method folders whose files could not be checked to be one run's.
+    let mut folder_notes = Vec::new();
     for f in method_files(a)? {
         let (label, sp, mp) = (&f.label, &f.scores, &f.matches);
-        // Which original frame each row and column is (`spl-extract --skip-bad`);
-        // without a run.json, rows are frames.
-        let mut frames = RunFrames::default();
-        if let Some(run) = &f.run {
-            inputs.push(InputFile::hash(label, "run", run)?);
-            let text = std::fs::read_to_string(run)
-                .with_context(|| format!("{label}: reading {}", run.display()))?;
-            let json: serde_json::Value = serde_json::from_str(&text)
-                .with_context(|| format!("{label}: {} is not JSON", run.display()))?;
-            frames = RunFrames::from_run_json(&json)
-                .with_context(|| format!("{label}: {}", run.display()))?;
+        if let Some(dir) = &f.dir {
+            // Each file read once, checked against run.json's digests and
+            // parsed from the same bytes; a folder mixing two runs is refused.
+            let folder = spl_eval::method_dir::read(label, dir)
+                .with_context(|| format!("--method {label}={}", dir.display()))?;
+            inputs.extend(folder.inputs);
+            // Printed with the summary and kept in the report's notes.
+            folder_notes.extend(folder.note);
+            methods.push(
+                MethodInput::new(label, folder.scores, folder.matches)?.with_frames(folder.frames),
+            );
+            continue;
         }
+        // Files given one by one: read once, hashed and parsed from the same bytes.
+        let mut read = |p: &Path, role: &str| -> Result<Vec<u8>> {
+            let b = std::fs::read(p)
+                .with_context(|| format!("{label}: reading {role} {}", p.display()))?;
+            inputs.push(InputFile::of_bytes(label, role, p, &b));
+            Ok(b)
+        };
         let scores = match &sp {
             Some(p) => {
-                inputs.push(InputFile::hash(label, "scores", p)?);
+                let b = read(p, "scores")?;
                 Some(
-                    ScoreMatrix::read_npy(p)
+                    ScoreMatrix::parse_npy(p, &b)
                         .with_context(|| format!("{label}: reading scores {}", p.display()))?,
                 )
             }
@@ -376,20 +373,24 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
         };
         let matches = match &mp {
             Some(p) => {
-                inputs.push(InputFile::hash(label, "matches", p)?);
+                let b = read(p, "matches")?;
+                let text = String::from_utf8(b)
+                    .with_context(|| format!("{label}: {} is not UTF-8 text", p.display()))?;
                 Some(
-                    Matches::read_csv(p)
+                    Matches::parse_csv(p, &text)
                         .with_context(|| format!("{label}: reading matches {}", p.display()))?,
                 )
             }
             None => None,
         };
-        methods.push(MethodInput::new(label, scores, matches)?.with_frames(frames));
+        // Without a run.json, rows are frames.
+        methods.push(MethodInput::new(label, scores, matches)?.with_frames(RunFrames::default()));
     }
     let n_query = methods[0].matches.len();
     // Every ground truth below is by original frame; the methods must agree on them.
     let frames = spl_eval::common_frames(&methods)?;
     let mut notes = a.experiment.notes.clone();
+    notes.extend(folder_notes);
     let gt = match (&a.ref_positions, &a.query_positions, a.metres) {
         (Some(rp), Some(qp), Some(m)) => {
             inputs.push(InputFile::hash("", "reference-positions", rp)?);
@@ -653,7 +654,10 @@ fn add_figure(
 fn print_summary(report: &Report, files: &Outputs) {
     let ev = &report.evaluation;
     for n in &report.provenance.experiment.notes {
-        if n.starts_with("no --tolerance given") || n.starts_with("tolerance 0: exactly") {
+        if n.starts_with("no --tolerance given")
+            || n.starts_with("tolerance 0: exactly")
+            || n.ends_with("could not be checked to be one run's")
+        {
             eprintln!("spl-eval: {n}");
         }
     }

@@ -25,6 +25,12 @@ use std::time::Instant;
 /// of --positions (one per original frame), and run.json records the frames
 /// of both sides under "frames" for spl-eval; scores.npy and matches.csv stay
 /// indexed by rows, and windows are TW consecutive rows.
+///
+/// The outputs are one unit: written beside --out and swapped in together when
+/// complete (a kill leaves the previous run whole), and run.json records the
+/// run's id and the SHA-256 of its other files, by which spl-eval refuses a
+/// folder that mixes two runs. A second run on an --out being written fails at
+/// once, naming the first one's pid.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
@@ -60,6 +66,10 @@ struct Args {
     force: bool,
 }
 
+/// Every file a run writes (a streamed run writes no scores.npy, and an
+/// older one is not kept beside it).
+const OUTPUTS: [&str; 3] = ["scores.npy", "matches.csv", "run.json"];
+
 fn main() {
     let (args, settings) = spl_core::record::parse_args::<Args>();
     let record =
@@ -74,15 +84,11 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
     let (device, rt) = spl_torch::init(a.device, a.threads).map_err(anyhow::Error::msg)?;
     spl_torch::fill_record(&mut run_record, &rt);
     run_record.resolve("threads", rt.threads);
-    for f in ["scores.npy", "matches.csv", "run.json"] {
-        let p = a.out.join(f);
-        if p.exists() && !a.force {
-            bail!(
-                "{} already exists; pass --force to overwrite it",
-                p.display()
-            );
-        }
-    }
+    // The folder is claimed before any work (a second run on it fails at
+    // once) and the run is written beside it, swapped in whole at the end:
+    // the folder never holds one run's scores with another's matches, and a
+    // streamed run leaves no older scores.npy behind.
+    let mut outputs = spl_core::staging::RunOutput::begin(&a.out, &OUTPUTS, a.force)?;
     let trained = Trained::load(&a.model, device)
         .with_context(|| format!("loading {}", a.model.display()))?;
     let tw = trained.meta.tw;
@@ -147,8 +153,10 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
         let scores = localize::score_traversal(&trained.model, &frames, tw, a.score, a.chunk)?;
         let infer_s = t1.elapsed().as_secs_f64();
         let sm = ScoreMatrix::new(scores);
-        sm.write_npy(&a.out.join("scores.npy"))?;
-        sm.best_matches().write_csv(&a.out.join("matches.csv"))?;
+        sm.write_npy(&outputs.path("scores.npy"))?;
+        outputs.add("scores.npy")?;
+        sm.best_matches().write_csv(&outputs.path("matches.csv"))?;
+        outputs.add("matches.csv")?;
         record["query_frames"] = serde_json::json!(q.nrows());
         record["inference_seconds"] = serde_json::json!(infer_s);
     } else {
@@ -224,13 +232,15 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
             }
         }
         record["query_frames"] = serde_json::json!(best.len());
-        Matches { best }.write_csv(&a.out.join("matches.csv"))?;
+        Matches { best }.write_csv(&outputs.path("matches.csv"))?;
+        outputs.add("matches.csv")?;
         record["streaming_latency"] = serde_json::to_value(stats.summary()).expect("serialisable");
     }
     let seconds = t0.elapsed().as_secs_f64();
     record["seconds_total"] = serde_json::json!(seconds);
     run_record.insert_into(&mut record);
-    spl_model::checkpoint::write_json_atomic(&a.out.join("run.json"), &record)?;
+    outputs.write_run_json("run.json", &record)?;
+    outputs.commit()?;
     eprintln!(
         "spl-localize: {} query frames {} (TW {tw}) in {seconds:.2} s; wrote {} in {}",
         record["query_frames"],
