@@ -31,6 +31,23 @@ pub enum Error {
         col: usize,
         value: f32,
     },
+    /// Descriptor rows whose L2 norm is zero (or too small to normalise), where a
+    /// method compares descriptors by cosine, which is undefined for them.
+    /// `rows` lists the first few of them.
+    #[error(
+        "{what}: {count} of {total} row(s) have zero L2 norm (every value 0, or all so \
+         small that the norm is below {min_norm:e}), first row {first}{rows}; cosine \
+         similarity is undefined for such a descriptor, so this method cannot compare \
+         it: leave those frames out or extract them again"
+    )]
+    ZeroNorm {
+        what: String,
+        first: usize,
+        count: usize,
+        total: usize,
+        rows: String,
+        min_norm: f32,
+    },
     /// A CSV (of matches, of positions) that does not parse; `line` is
     /// 1-based and counts every line of the file.
     #[error("{path}: line {line}: {reason}")]
