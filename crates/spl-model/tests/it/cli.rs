@@ -839,3 +839,35 @@ fn training_stops_once_top1_reaches_the_target_and_stays_stopped_on_resume() {
         );
     }
 }
+
+/// Issue 29: one run at a time in a folder. While another process holds
+/// the claim on `--out`, spl-train and spl-localize fail at once, naming the
+/// folder and its pid; once it is released, spl-localize's folder is one
+/// run whose run.json names its files by digest.
+#[test]
+fn a_folder_another_run_is_writing_is_refused_naming_its_pid() {
+    super::init();
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (d, p) = write_inputs(dir);
+    ok(train(dir, &d, &p, "m", &["--epochs", "1"]));
+    let busy = dir.join("busy");
+    let claim = spl_core::staging::Claim::take(&busy).unwrap();
+    let holder = format!("another run (pid {})", std::process::id());
+    let e = err(train(dir, &d, &p, "busy", &["--epochs", "1"]));
+    assert!(e.contains(&holder) && e.contains("busy"), "{e}");
+    let e = err(localize(&dir.join("m"), &d, &p, &busy, &[]));
+    assert!(e.contains(&holder) && e.contains("busy"), "{e}");
+    assert!(!busy.exists(), "a refused run wrote into the folder");
+    drop(claim);
+    ok(localize(&dir.join("m"), &d, &p, &busy, &[]));
+    let run = json(&busy.join("run.json"));
+    let m = spl_core::staging::RunManifest::from_run_json(&busy.join("run.json"), &run)
+        .unwrap()
+        .expect("run.json names its files");
+    for f in ["scores.npy", "matches.csv"] {
+        m.check(&busy, f, &std::fs::read(busy.join(f)).unwrap())
+            .unwrap();
+    }
+    assert!(staging_folders(dir, "busy").is_empty());
+}
