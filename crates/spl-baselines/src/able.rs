@@ -237,7 +237,12 @@ impl Matcher for Able {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
+        match self.params.distance {
+            AbleDistance::Cosine => validate::cosine_pair(reference, query)?,
+            AbleDistance::Hamming | AbleDistance::L2 => {
+                validate::descriptor_pair(reference, query)?
+            }
+        }
         let d = self.params.length as f32;
         match self.params.distance {
             AbleDistance::Hamming => self.run(&Hamming::new(reference, query), |x| x, |s| s),

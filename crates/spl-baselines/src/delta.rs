@@ -155,6 +155,12 @@ impl Matcher for DeltaDescriptors {
         validate::long_enough("l", l, l, "query", query.nrows())?;
         let r = delta_descriptors(reference, l);
         let q = delta_descriptors(query, l);
+        // The deltas are what is compared by cosine: a raw row of zeros is a
+        // frame like any other, but a delta row of zero norm (a zero-sum delta
+        // whose raw row is zero, or one that cancels to subnormal values) has
+        // no direction to compare.
+        spl_core::matcher::check_row_norms("reference delta descriptors", r.view())?;
+        spl_core::matcher::check_row_norms("query delta descriptors", q.view())?;
         let s = similarity_scores(&Gemm::cosine(r.view(), q.view()), self.progress.as_ref());
         Ok(MatchOutput::from_scores(ScoreMatrix::new(s)))
     }
@@ -238,6 +244,40 @@ mod tests {
             err.contains("l = 16") && err.contains("query traversal (10 frames)"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_delta_row_of_zero_norm_is_refused_naming_its_side_and_row() {
+        let m = DeltaParams::new().l(4).check().unwrap();
+        let x = Array2::from_shape_fn((20, 3), |(t, k)| ((t * 3 + k) as f32 * 0.7).sin() + 1.5);
+        // Zeros in a raw row are a frame like any other: its delta is not zero.
+        let mut zero_frame = x.clone();
+        zero_frame.row_mut(9).fill(0.0);
+        m.match_traversals(zero_frame.view(), x.view()).unwrap();
+        // A still stretch of zero frames: zero deltas fall back to the zero rows.
+        let mut still = x.clone();
+        for t in 6..14 {
+            still.row_mut(t).fill(0.0);
+        }
+        let err = m
+            .match_traversals(x.view(), still.view())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("query delta descriptors: 5 of 20 row(s) have zero L2 norm")
+                && err.contains("first row 8 (rows 8, 9, 10, 11, 12)"),
+            "{err}"
+        );
+        // A step of one unit in the last place at the smallest normal value:
+        // the deltas beside it cancel to subnormal values, with a non-zero sum.
+        let a = f32::MIN_POSITIVE * 2.0;
+        let b = f32::from_bits(a.to_bits() + 1);
+        let step = Array2::from_shape_fn((20, 3), |(t, _)| if t < 10 { a } else { b });
+        let err = m
+            .match_traversals(step.view(), x.view())
+            .unwrap_err()
+            .to_string();
+        assert!(err.starts_with("reference delta descriptors: "), "{err}");
     }
 
     #[test]

@@ -592,6 +592,9 @@ impl FusionFilter {
         reference_positions: Option<ArrayView2<f64>>,
     ) -> Result<Self> {
         spl_core::check_descriptors("reference descriptors", reference, None)?;
+        if params.vision {
+            spl_core::matcher::check_row_norms("reference descriptors", reference)?;
+        }
         let n = reference.nrows();
         let unit = spl_core::l2_normalize_rows(reference);
         let calibration = match (params.vision, params.vision_snr) {
@@ -817,9 +820,17 @@ impl FusionFilter {
                 "must be finite",
             ));
         }
-        let norm = descriptor.iter().map(|x| x * x).sum::<f32>().sqrt();
-        let inv = if norm > 0.0 { 1.0 / norm } else { 0.0 };
-        let q = ArrayView1::from(descriptor);
+        let row = ArrayView2::from_shape((1, d), descriptor).expect("d values");
+        spl_core::matcher::check_row_norms("query descriptor", row)?;
+        // Squares that overflow or underflow f32: normalised in f64 first.
+        let ss = descriptor.iter().map(|x| x * x).sum::<f32>();
+        let unit;
+        let (q, inv) = if ss.is_finite() && ss >= 1e-20 {
+            (ArrayView1::from(descriptor), 1.0 / ss.sqrt())
+        } else {
+            unit = spl_core::l2_normalize_rows(row);
+            (unit.row(0), 1.0)
+        };
         let mut sim = std::mem::take(&mut self.sim);
         let d = self.reference.ncols();
         let flat = self.reference.as_slice().expect("owned, standard layout");
@@ -1354,7 +1365,11 @@ impl Matcher for Fusion {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
+        if self.params.vision {
+            validate::cosine_pair(reference, query)?;
+        } else {
+            validate::descriptor_pair(reference, query)?;
+        }
         let sim = if self.params.vision {
             Some(similarity_scores(&Gemm::cosine(reference, query), None))
         } else {

@@ -204,6 +204,16 @@ impl HmmParams {
                 format!("is greater than max_step = {}", self.max_step),
             ));
         }
+        if self.max_step > MAX_STEP {
+            return Err(validate::param(
+                "max_step",
+                self.max_step,
+                format!(
+                    "must be at most {MAX_STEP} reference places per query frame (one \
+                     transition cost is held and tried per allowed step)"
+                ),
+            ));
+        }
         if !(self.p_advance > 0.0 && self.p_advance <= 1.0) {
             return Err(validate::param(
                 "p_advance",
@@ -224,6 +234,9 @@ impl HmmParams {
         })
     }
 }
+
+/// The largest `max_step` [`HmmParams::check`] accepts.
+pub const MAX_STEP: usize = 1 << 20;
 
 /// What a run record without `p_advance` (written when transitions were equal)
 /// reads back as: the uniform model of the then-default steps 0…2.
@@ -304,6 +317,18 @@ impl Hmm {
         let (n_ref, n_q) = (src.n_reference(), src.n_query());
         validate::long_enough("length", p.length, p.length, "query", n_q)?;
         validate::long_enough("length", p.length, p.length.max(2), "reference", n_ref)?;
+        if p.length > 1 && p.min_step >= n_ref {
+            return Err(validate::param(
+                "min_step",
+                p.min_step,
+                format!(
+                    "every move of at least {} places leaves the reference traversal ({n_ref} \
+                     places), so no path of length = {} exists",
+                    p.min_step, p.length
+                ),
+            ));
+        }
+        validate::ratio_window(p.r_window, n_ref)?;
         let t = p.length;
         let prior = p.place_prior.then(|| self.log_place_prior(src));
         let mut out = vec![f32::NAN; n_ref * n_q];
@@ -432,7 +457,7 @@ impl Matcher for Hmm {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
+        validate::pair_for(self.params.difference, reference, query)?;
         let src = descriptor_source(self.params.difference, reference, query);
         self.match_source(src.as_ref())
     }
@@ -529,6 +554,32 @@ mod tests {
                 s[j] = 0;
             }
         }
+    }
+
+    #[test]
+    fn rejects_unbounded_or_impossible_steps_before_work() {
+        // usize::MAX steps: the transition table overflowed (or aborted allocating).
+        let err = HmmParams::new()
+            .max_step(usize::MAX)
+            .check()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(&format!("max_step = {}", usize::MAX)) && err.contains("at most 1048576"),
+            "{err}"
+        );
+        assert!(HmmParams::new().max_step(MAX_STEP).check().is_ok());
+        // Every move longer than the reference: no path at all.
+        let d = Array2::<f32>::from_elem((12, 20), 1.0);
+        let h = HmmParams::new().min_step(12).max_step(14).check().unwrap();
+        let err = h.match_difference(d.view()).unwrap_err().to_string();
+        assert!(
+            err.contains("min_step = 12") && err.contains("(12 places)"),
+            "{err}"
+        );
+        let h = HmmParams::new().r_window(22).check().unwrap();
+        let err = h.match_difference(d.view()).unwrap_err().to_string();
+        assert!(err.contains("r_window = 22"), "{err}");
     }
 
     #[test]

@@ -71,7 +71,8 @@
 //!   query is left unmatched, as the code then returns no correspondence.
 //! - scores: the same convention as [`crate::opr`]'s, `−A(r, q)`, the negated
 //!   accumulated cost of the cheapest path from the source to node `(q, r)`,
-//!   stored as `f32`; `−∞` where no path of finite cost reaches the node. ISM
+//!   stored as `f32`; `−∞` where no path of finite cost reaches the node, and a
+//!   NaN column (not scored) for a query frame that no such path reaches. ISM
 //!   reaches every node, so with costs from descriptors every entry is finite.
 //!   Accumulated costs grow along the query traversal, so only entries of one
 //!   column compare with each other; a column's best entry is the end of the
@@ -341,6 +342,7 @@ impl IsmSolution {
             scores: ScoreMatrix::new(self.scores),
             matches: Matches { best },
         }
+        .mark_unscored()
     }
 }
 
@@ -719,16 +721,14 @@ mod tests {
         assert_eq!(sol.scores[[0, 1]], f32::NEG_INFINITY);
         assert_eq!(sol.parent(2, 0), None);
         assert_eq!(path_of(&sol), [2, 2, 1]);
-        // Query 1 blocked everywhere: no path, no match, −∞ from there on.
+        // Query 1 blocked everywhere: no path, no match; the queries that no
+        // path reaches are not scored (NaN columns, −∞ before).
         let c = array![[1.0f32, inf, 1.0], [1.0, inf, 1.0]];
         let out = ism.match_cost(c.view()).unwrap();
         assert!(out.matches.best.iter().all(|m| m.is_none()));
-        assert!(out
-            .scores
-            .scores
-            .column(2)
-            .iter()
-            .all(|&v| v == f32::NEG_INFINITY));
+        for q in [1, 2] {
+            assert!(out.scores.scores.column(q).iter().all(|v| v.is_nan()));
+        }
         assert_eq!(out.scores.scores[[0, 0]], -1.0);
     }
 

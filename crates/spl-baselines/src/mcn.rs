@@ -314,6 +314,30 @@ impl McnParams {
                 ),
             ));
         }
+        if set_bits(self.projection_dim, self.sparsity) == self.projection_dim {
+            return Err(validate::param(
+                "sparsity",
+                self.sparsity,
+                format!(
+                    "sets round({} · {}) = every one of the {} bits of each half, so every \
+                     code is the same and no frame can be told from another; it must set \
+                     fewer (sLSBH codes are sparse: 0.25 by default)",
+                    self.sparsity, self.projection_dim, self.projection_dim
+                ),
+            ));
+        }
+        if self.columns_per_pattern > self.max_active_columns {
+            return Err(validate::param(
+                "columns_per_pattern",
+                self.columns_per_pattern,
+                format!(
+                    "is larger than max_active_columns = {}: a reference frame would get more \
+                     new columns than may be active in a frame (k_min ≤ k_max)",
+                    self.max_active_columns
+                ),
+            ));
+        }
+        self.check_memory(1, 1)?;
         for (name, v) in [
             ("min_column_activity", self.min_column_activity),
             (
@@ -331,6 +355,88 @@ impl McnParams {
             projection: None,
             progress: None,
         })
+    }
+}
+
+/// The most memory (bytes) the network may need, by [`McnParams::check_memory`]'s
+/// estimate, before MCN refuses to run: 8 GiB.
+pub const MAX_NETWORK_BYTES: f64 = 8.0 * (1u64 << 30) as f64;
+
+/// Bytes per cell in the estimate: its list of outgoing connections (24), its
+/// two prediction flags (2) and its slot in the Jaccard index (4).
+const CELL_BYTES: f64 = 30.0;
+
+/// Bytes per minicolumn besides its cells and connections: its set of
+/// predicted targets and bookkeeping.
+const COLUMN_BYTES: f64 = 64.0;
+
+impl McnParams {
+    /// Refuses parameters whose network could need more than
+    /// [`MAX_NETWORK_BYTES`] on traversals of `n_reference` and `n_query`
+    /// frames, or more cells than 32-bit cell indices can number; the error
+    /// names the parameter that weighs most, with the estimate.
+    ///
+    /// The estimate is the worst case the parameters allow: up to
+    /// `columns_per_pattern` new columns per reference frame, each with
+    /// `connections_per_column` 2-byte inputs and `cells_per_column` cells, and
+    /// per frame the winner cells (4 bytes each) of up to `max_active_columns`
+    /// active columns, every cell of a column winning when it bursts at
+    /// inference. [`McnParams::check`] applies it to one frame of each;
+    /// matching, to the traversals' lengths before any work.
+    pub fn check_memory(&self, n_reference: usize, n_query: usize) -> Result<()> {
+        let columns = n_reference as f64 * self.columns_per_pattern as f64;
+        let cells = columns * self.cells_per_column as f64;
+        let column_bytes = columns * (2.0 * self.connections_per_column as f64 + COLUMN_BYTES);
+        let cell_bytes = cells * CELL_BYTES;
+        let active = columns.min(self.max_active_columns as f64);
+        let winner_bytes =
+            (n_reference + n_query) as f64 * active * self.cells_per_column as f64 * 4.0;
+        let total = column_bytes + cell_bytes + winner_bytes;
+        let gib = |b: f64| b / (1u64 << 30) as f64;
+        let (name, value) = if winner_bytes >= column_bytes.max(cell_bytes) {
+            ("max_active_columns", self.max_active_columns)
+        } else if cell_bytes >= column_bytes {
+            ("cells_per_column", self.cells_per_column)
+        } else {
+            ("columns_per_pattern", self.columns_per_pattern)
+        };
+        let setting = format!(
+            "with columns_per_pattern = {}, cells_per_column = {}, connections_per_column = {} \
+             and max_active_columns = {}, on {n_reference} reference and {n_query} query \
+             frame(s)",
+            self.columns_per_pattern,
+            self.cells_per_column,
+            self.connections_per_column,
+            self.max_active_columns
+        );
+        if cells > u32::MAX as f64 {
+            return Err(validate::param(
+                name,
+                value,
+                format!(
+                    "{setting} the network could have {cells:.0} cells, more than the {} that \
+                     its 32-bit cell indices can number",
+                    u32::MAX
+                ),
+            ));
+        }
+        if total > MAX_NETWORK_BYTES {
+            return Err(validate::param(
+                name,
+                value,
+                format!(
+                    "{setting} the network could need {:.1} GiB ({:.1} GiB of columns, {:.1} GiB \
+                     of cells, {:.1} GiB of winner cells), more than the {:.0} GiB this \
+                     implementation allows",
+                    gib(total),
+                    gib(column_bytes),
+                    gib(cell_bytes),
+                    gib(winner_bytes),
+                    gib(MAX_NETWORK_BYTES)
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -1354,6 +1460,7 @@ impl Mcn {
             }
         }
         let p = &self.params;
+        p.check_memory(reference.frames(), query.frames())?;
         let n_con = p.connections_per_column;
         if let Some(pr) = &self.progress {
             pr.begin(reference.frames() + query.frames());
@@ -1543,7 +1650,7 @@ impl Matcher for Mcn {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
+        validate::cosine_pair(reference, query)?;
         let (r, q) = match (&self.projection, self.params.random_projection) {
             (None, McnProjection::Gaussian) => {
                 // One projection for both traversals.
@@ -1907,6 +2014,65 @@ mod tests {
             let err = p.check().unwrap_err().to_string();
             assert!(err.contains(needle), "{needle}: {err}");
         }
+    }
+
+    #[test]
+    fn rejects_meaningless_and_unbounded_settings_naming_them() {
+        let e = |p: McnParams| p.check().unwrap_err().to_string();
+        // Every bit set: every code identical (also when s·m rounds up to m).
+        let err = e(McnParams::new().sparsity(1.0));
+        assert!(
+            err.contains("sparsity = 1:") && err.contains("every code is the same"),
+            "{err}"
+        );
+        let err = e(McnParams::new().projection_dim(3).sparsity(0.9));
+        assert!(
+            err.contains("sparsity = 0.9") && err.contains("3 bits"),
+            "{err}"
+        );
+        // k_min above k_max.
+        let err = e(McnParams::new().columns_per_pattern(101));
+        assert!(
+            err.contains("columns_per_pattern = 101") && err.contains("max_active_columns = 100"),
+            "{err}"
+        );
+        // A billion cells per column: 50 new columns of one frame alone are 1.4 TiB.
+        let err = e(McnParams::new().cells_per_column(1_000_000_000));
+        assert!(
+            err.contains("cells_per_column = 1000000000") && err.contains("32-bit cell indices"),
+            "{err}"
+        );
+        let err = e(McnParams::new().cells_per_column(50_000_000));
+        assert!(
+            err.contains("cells_per_column = 50000000") && err.contains("more than the 8 GiB"),
+            "{err}"
+        );
+        // Allowed for one frame, too much for the traversals: refused when
+        // matching, before any work.
+        let p = McnParams::new().cells_per_column(20_000);
+        let m = p.check().unwrap();
+        let err = p.check_memory(3576, 3576).unwrap_err().to_string();
+        assert!(
+            err.contains("cells_per_column = 20000")
+                && err.contains("on 3576 reference and 3576 query frame(s)"),
+            "{err}"
+        );
+        let x = Array2::from_shape_fn((3000, 4), |(t, k)| ((t * 4 + k) as f32).sin() + 2.0);
+        let t = std::time::Instant::now();
+        let err = m
+            .match_traversals(x.view(), x.view())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("cells_per_column = 20000"), "{err}");
+        assert!(t.elapsed().as_secs_f64() < 5.0, "refused before the work");
+        // Winner cells of many active columns dominate: named as max_active_columns.
+        let err = McnParams::new()
+            .max_active_columns(1_000_000)
+            .check_memory(100_000, 100_000)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("max_active_columns = 1000000"), "{err}");
+        McnParams::new().check_memory(3576, 3576).unwrap();
     }
 
     #[test]

@@ -239,7 +239,11 @@ impl Opr {
                 let (child_q, lo, hi) = if is_source {
                     (0, 0, n_ref - 1)
                 } else {
-                    (eq + 1, er.saturating_sub(k), (er + k).min(n_ref - 1))
+                    (
+                        eq + 1,
+                        er.saturating_sub(k),
+                        er.saturating_add(k).min(n_ref - 1),
+                    )
                 };
                 // updateGraph, then updateSearch with the cheapest child.
                 let mut prominent: Option<(usize, f64)> = None;
@@ -323,10 +327,13 @@ impl Opr {
                 out
             }
         };
+        // A node of similarity below 1e-9 costs f64::MAX, which is −∞ as an
+        // f32 confidence: such a query is not scored rather than matched.
         Ok(MatchOutput {
             scores: ScoreMatrix::new(scores),
             matches: Matches { best },
-        })
+        }
+        .mark_unscored())
     }
 }
 
@@ -408,6 +415,51 @@ mod tests {
         // Low-similarity nodes on the way are "hidden": cost 1/0.1 = 10 > 6.
         assert!(out.matches.best[20].unwrap().score < -6.0);
         assert_eq!(out.matches.best[49].unwrap().reference, 79);
+    }
+
+    #[test]
+    fn a_query_of_no_positive_similarity_is_not_scored() {
+        // Query 5 is unlike every place (similarity ≤ 0: cost f64::MAX); before,
+        // it was matched with confidence −inf.
+        let mut s = with_path(40, &(0..20).collect::<Vec<_>>());
+        s.column_mut(5).fill(-0.2);
+        for output in [OprOutput::FinalPath, OprOutput::Online] {
+            let out = OprParams::new()
+                .output(output)
+                .check()
+                .unwrap()
+                .match_similarity(s.view())
+                .unwrap();
+            assert!(
+                out.matches.best[5].is_none(),
+                "{output:?}: {:?}",
+                out.matches.best[5]
+            );
+            assert!(out.scores.scores.column(5).iter().all(|v| v.is_nan()));
+            for m in out.matches.best.iter().flatten() {
+                assert!(m.score.is_finite(), "{output:?}: {m:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_fan_out_beyond_the_reference_reaches_every_place() {
+        // usize::MAX overflowed r + K and panicked; it means "any place".
+        let path: Vec<usize> = vec![3, 30, 7, 18, 2];
+        let s = with_path(40, &path);
+        let out = OprParams::new()
+            .fan_out(usize::MAX)
+            .check()
+            .unwrap()
+            .match_similarity(s.view())
+            .unwrap();
+        let got: Vec<usize> = out
+            .matches
+            .best
+            .iter()
+            .map(|m| m.unwrap().reference)
+            .collect();
+        assert_eq!(got, path);
     }
 
     #[test]

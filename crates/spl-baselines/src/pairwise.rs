@@ -91,7 +91,7 @@ pub(crate) fn checked_cosine_similarity(
     reference: ArrayView2<f32>,
     query: ArrayView2<f32>,
 ) -> Result<Array2<f32>> {
-    validate::descriptor_pair(reference, query)?;
+    validate::cosine_pair(reference, query)?;
     Ok(similarity_scores(&Gemm::cosine(reference, query), None))
 }
 
@@ -135,10 +135,15 @@ impl Matcher for Pairwise {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
         let gemm = match self.params.metric {
-            Metric::Cosine => Gemm::cosine(reference, query),
-            Metric::L2 => Gemm::l2(reference, query),
+            Metric::Cosine => {
+                validate::cosine_pair(reference, query)?;
+                Gemm::cosine(reference, query)
+            }
+            Metric::L2 => {
+                validate::descriptor_pair(reference, query)?;
+                Gemm::l2(reference, query)
+            }
         };
         let s = similarity_scores(&gemm, self.progress.as_ref());
         Ok(MatchOutput::from_scores(ScoreMatrix::new(s)))

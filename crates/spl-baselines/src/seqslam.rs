@@ -200,6 +200,32 @@ impl SeqSlamParams {
         if self.contrast_enhancement {
             validate::even_positive("contrast_r", self.contrast_r)?;
         }
+        // The search holds `ds + 1` offsets per velocity and follows each of
+        // them for every query and place: bound the table before building it.
+        let count = (((self.vmax - self.vmin) * self.ds as f64) + 1e-10).floor() + 1.0;
+        let offsets = count * (self.ds as f64 + 1.0);
+        if offsets > MAX_TRAJECTORY_OFFSETS as f64 {
+            let (name, value) = if count <= self.ds as f64 + 1.0 {
+                ("ds", self.ds.to_string())
+            } else {
+                ("vmax", validate::num(self.vmax))
+            };
+            return Err(validate::param(
+                name,
+                value,
+                format!(
+                    "with ds = {}, vmin = {} and vmax = {} the search would follow {} \
+                     velocities (the integer moves from vmin·ds to vmax·ds) of ds + 1 frames \
+                     each, {} trajectory offsets, more than the {MAX_TRAJECTORY_OFFSETS} \
+                     this implementation allows (OpenSeqSLAM's defaults: 5 velocities of 11)",
+                    self.ds,
+                    validate::num(self.vmin),
+                    validate::num(self.vmax),
+                    validate::num(count),
+                    validate::num(offsets)
+                ),
+            ));
+        }
         let velocities = trajectory_offsets(self.ds, self.vmin, self.vmax);
         if velocities.is_empty() {
             return Err(validate::param(
@@ -239,6 +265,10 @@ impl SeqSlamParams {
         })
     }
 }
+
+/// Most trajectory offsets (velocities × `ds + 1`) [`SeqSlamParams::check`]
+/// accepts: 8 MiB of offsets, and as many additions per query and place.
+pub const MAX_TRAJECTORY_OFFSETS: usize = 1 << 20;
 
 /// The velocities and trajectory offsets OpenSeqSLAM searches (`findSingleMatch`):
 /// `move = vmin·ds : vmax·ds` (MATLAB's colon, step 1), `v = move/ds`, and
@@ -429,6 +459,7 @@ pub(crate) fn finish_costs(
         scores: ScoreMatrix::new(scores),
         matches: Matches { best },
     }
+    .mark_unscored()
 }
 
 impl SeqSlam {
@@ -464,6 +495,25 @@ impl SeqSlam {
         }
     }
 
+    /// Refuses a search none of whose trajectories fits in a reference of
+    /// `n_ref` places (every query would be unscored).
+    fn check_reference_fits(&self, n_ref: usize) -> Result<()> {
+        let shortest = self.trajs.iter().map(|t| t.reach).min().unwrap_or(0);
+        if shortest >= n_ref {
+            return Err(validate::param(
+                "vmin",
+                self.params.vmin,
+                format!(
+                    "the slowest trajectory (ds = {}) spans {} reference frames, more than the \
+                     reference traversal ({n_ref} frames), so no query could be scored",
+                    self.params.ds,
+                    shortest + 1
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Trajectory scores of one query (`out[place]`, smaller = better, `+inf` =
     /// impossible), from its `ds + 1` difference columns.
     fn search(&self, cols: &[&[f32]], acc: &mut [f32], out: &mut [f32]) {
@@ -496,6 +546,8 @@ impl SeqSlam {
         let (n_ref, n_q) = (src.n_reference(), src.n_query());
         validate::long_enough("ds", p.ds, p.ds + 1, "query", n_q)?;
         validate::long_enough("ds", p.ds, p.ds + 1, "reference", n_ref)?;
+        self.check_reference_fits(n_ref)?;
+        validate::ratio_window(p.r_window, n_ref)?;
         let scored = self.scored_queries(n_q);
         let lead = self.lead();
         let (before, after) = match p.window {
@@ -567,7 +619,7 @@ impl Matcher for SeqSlam {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
+        validate::pair_for(self.params.difference, reference, query)?;
         let src = descriptor_source(self.params.difference, reference, query);
         self.match_source(src.as_ref())
     }
@@ -680,6 +732,46 @@ mod tests {
             .contrast_r(5)
             .contrast_enhancement(false)
             .check()
+            .is_ok());
+    }
+
+    #[test]
+    fn rejects_unbounded_or_meaningless_searches_before_work() {
+        let e = |p: SeqSlamParams| p.check().unwrap_err().to_string();
+        // A trillion velocities (the table alone would be 88 TB) or a sequence of
+        // a billion frames: refused before anything is allocated.
+        let err = e(SeqSlamParams::new().vmax(1e12));
+        assert!(
+            err.contains("vmax = 1000000000000") && err.contains("more than the 1048576"),
+            "{err}"
+        );
+        let err = e(SeqSlamParams::new().vmax(1e300));
+        assert!(err.contains("vmax = 1e300"), "{err}");
+        let err = e(SeqSlamParams::new().ds(1_000_000_000));
+        assert!(err.contains("ds = 1000000000"), "{err}");
+        let err = e(SeqSlamParams::new().ds(2_000_000).vmin(1.0).vmax(1.0));
+        assert!(err.contains("ds = 2000000"), "{err}");
+        assert!(SeqSlamParams::new().ds(1000).check().is_ok());
+        // The slowest trajectory longer than the reference: nothing could be scored.
+        let d = Array2::<f32>::from_elem((30, 40), 1.0);
+        let s = SeqSlamParams::new().vmin(3.0).vmax(4.0).check().unwrap();
+        let err = s.match_difference(d.view()).unwrap_err().to_string();
+        assert!(
+            err.contains("vmin = 3") && err.contains("spans 31 reference frames"),
+            "{err}"
+        );
+        // A ratio window wider than the reference: every confidence would be 1.
+        let s = SeqSlamParams::new().r_window(60).check().unwrap();
+        let err = s.match_difference(d.view()).unwrap_err().to_string();
+        assert!(
+            err.contains("r_window = 60") && err.contains("(30 places)"),
+            "{err}"
+        );
+        assert!(SeqSlamParams::new()
+            .r_window(56)
+            .check()
+            .unwrap()
+            .match_difference(d.view())
             .is_ok());
     }
 

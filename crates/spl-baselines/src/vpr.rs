@@ -456,7 +456,7 @@ impl Vpr {
                     let parent_sum = rows[eq][&er].path_sum;
                     let (lo, hi) = (
                         er.saturating_sub(p.fan_out),
-                        (er + p.fan_out).min(n_ref - 1),
+                        er.saturating_add(p.fan_out).min(n_ref - 1),
                     );
                     let mut prominent: Option<(usize, f64)> = None;
                     for r in lo..=hi {
@@ -539,7 +539,7 @@ impl Vpr {
     /// Runs the search and returns what it did (relocalisations, lost
     /// decisions, online hypotheses, final path).
     pub fn trace(&self, reference: ArrayView2<f32>, query: ArrayView2<f32>) -> Result<VprTrace> {
-        validate::descriptor_pair(reference, query)?;
+        validate::cosine_pair(reference, query)?;
         Ok(self.search(reference, query).trace)
     }
 }
@@ -558,7 +558,7 @@ impl Matcher for Vpr {
         reference: ArrayView2<f32>,
         query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
-        validate::descriptor_pair(reference, query)?;
+        validate::cosine_pair(reference, query)?;
         let (n_ref, n_q) = (reference.nrows(), query.nrows());
         let sr = self.search(reference, query);
         let mut scores = Array2::from_elem((n_ref, n_q), f32::NEG_INFINITY);
@@ -577,17 +577,20 @@ impl Matcher for Vpr {
             OprOutput::Online => sr.trace.online.iter().map(|&(q, r)| node(q, r)).collect(),
             OprOutput::FinalPath => (0..n_q).map(|q| node(q, sr.trace.path[q])).collect(),
         };
+        // A node of similarity below 1e-9 costs f64::MAX, which is −∞ as an
+        // f32 confidence: such a query is not scored rather than matched.
         Ok(MatchOutput {
             scores: ScoreMatrix::new(scores),
             matches: Matches { best },
-        })
+        }
+        .mark_unscored())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ndarray::array;
+    use ndarray::{array, Array2};
 
     #[test]
     fn binarize_splits_at_the_middle_of_the_range() {
@@ -623,6 +626,56 @@ mod tests {
         let none = array![[1.0f32, 0.0], [1.0, 0.0]];
         let h2 = DimensionsHashing::new(none.view(), 0.7);
         assert!(h2.candidates(array![0.0f32, 1.0].view()).is_empty());
+    }
+
+    /// 60 reference frames of 32 positive values without structure, and a
+    /// query of the same frames.
+    fn route() -> Array2<f32> {
+        Array2::from_shape_fn((60, 32), |(t, k)| {
+            let x = ((t * 32 + k) as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            0.1 + (x >> 41) as f32 / (1u64 << 23) as f32
+        })
+    }
+
+    #[test]
+    fn a_query_with_no_finite_score_is_not_scored() {
+        // Query 20 points away from every reference frame (cosine < 0, node cost
+        // f64::MAX): before, the final path listed it with confidence −inf.
+        let reference = route();
+        let mut query = reference.clone();
+        query.row_mut(20).mapv_inplace(|v| -v);
+        for output in [OprOutput::FinalPath, OprOutput::Online] {
+            let vpr = VprParams::new().output(output).check().unwrap();
+            let out = vpr
+                .match_traversals(reference.view(), query.view())
+                .unwrap();
+            assert!(
+                out.matches.best[20].is_none(),
+                "{output:?}: {:?}",
+                out.matches.best[20]
+            );
+            assert!(out.scores.scores.column(20).iter().all(|v| v.is_nan()));
+            for (q, m) in out.matches.best.iter().enumerate() {
+                if let Some(m) = m {
+                    assert!(m.score.is_finite(), "{output:?} query {q}: {m:?}");
+                }
+            }
+            assert_eq!(out.matches.best[10].map(|m| m.reference), Some(10));
+            // The queries after it keep their matches (finite node costs),
+            // although their accumulated costs, and so their columns, are not
+            // finite any more.
+            assert_eq!(out.matches.best[40].map(|m| m.reference), Some(40));
+        }
+    }
+
+    #[test]
+    fn a_fan_out_beyond_the_reference_does_not_overflow() {
+        let reference = route();
+        let vpr = VprParams::new().fan_out(usize::MAX).check().unwrap();
+        let out = vpr
+            .match_traversals(reference.view(), reference.view())
+            .unwrap();
+        assert_eq!(out.matches.best[30].map(|m| m.reference), Some(30));
     }
 
     #[test]

@@ -4,7 +4,7 @@
 //! and writing live in `spl_baselines::run`.
 
 use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_baselines::run::{run, MatchInputs, MatrixKind, MethodSpec, RunConfig};
 use spl_baselines::FusionParams;
@@ -15,7 +15,7 @@ use spl_baselines::{
 };
 use spl_baselines::{FanOutWindow, IsmParams};
 use spl_baselines::{McnParams, McnProjection, McnTies};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Match a query traversal against a reference traversal with a classical method
@@ -216,7 +216,10 @@ enum Method {
     /// that learns the reference sequence; it then runs on the query with learning off. scores.npy
     /// holds the Jaccard index of the two frames' winner cells (0…1). Descriptors only (no
     /// --matrix). Defaults from the ports of the authors' MATLAB (see the rustdoc of
-    /// spl_baselines::mcn).
+    /// spl_baselines::mcn). Settings whose network could need more than 8 GiB on the given
+    /// traversals (up to --columns-per-pattern new columns per reference frame, each of
+    /// --cells-per-column cells, and the winner cells of up to --max-active-columns columns per
+    /// frame) are refused before any work, as are --sparsity values that set every bit.
     Mcn {
         /// Random projections m; codes have 2m bits.
         #[arg(long, default_value_t = 4096)]
@@ -416,8 +419,132 @@ fn main() -> ExitCode {
     }
 }
 
+impl Method {
+    /// The subcommand's name, as typed.
+    fn name(&self) -> &'static str {
+        match self {
+            Method::Pairwise { .. } => "pairwise",
+            Method::Seqslam { .. } => "seqslam",
+            Method::Delta { .. } => "delta",
+            Method::Hmm { .. } => "hmm",
+            Method::Able { .. } => "able",
+            Method::Opr { .. } => "opr",
+            Method::Vpr { .. } => "vpr",
+            Method::Ism { .. } => "ism",
+            Method::Mcn { .. } => "mcn",
+            Method::Fusion { .. } => "fusion",
+        }
+    }
+}
+
+/// Library parameter names that are not their option's name with `_` for `-`.
+const RENAMED: [(&str, &str); 2] = [
+    ("random_projection", "projection"),
+    ("window", "fan-out-window"),
+];
+
+/// The option of `subcommand` that sets the library parameter `name`
+/// (`columns_per_pattern` → `--columns-per-pattern`), if it has one.
+fn option_for(subcommand: &str, name: &str) -> Option<String> {
+    let cmd = Cli::command();
+    let sub = cmd.find_subcommand(subcommand)?;
+    let has = |long: &str| sub.get_arguments().any(|a| a.get_long() == Some(long));
+    let kebab = name.replace('_', "-");
+    if has(&kebab) {
+        return Some(format!("--{kebab}"));
+    }
+    RENAMED
+        .iter()
+        .find(|(lib, long)| *lib == name && has(long))
+        .map(|(_, long)| format!("--{long}"))
+}
+
+/// `text` with every `NAME = ` of a library parameter of `subcommand` written
+/// as its option (`max_active_columns = 100` → `--max-active-columns = 100`).
+fn options_in(subcommand: &str, text: &str) -> String {
+    let cmd = Cli::command();
+    let Some(sub) = cmd.find_subcommand(subcommand) else {
+        return text.to_string();
+    };
+    let mut out = text.to_string();
+    for long in sub.get_arguments().filter_map(|a| a.get_long()) {
+        let lib = RENAMED
+            .iter()
+            .find(|(_, l)| *l == long)
+            .map_or(long.replace('-', "_"), |(lib, _)| lib.to_string());
+        let pattern = format!("{lib} = ");
+        let mut rewritten = String::with_capacity(out.len());
+        let mut rest = out.as_str();
+        while let Some(i) = rest.find(&pattern) {
+            let word_start = rest[..i]
+                .chars()
+                .next_back()
+                .is_none_or(|c| !(c.is_alphanumeric() || c == '_' || c == '-'));
+            rewritten.push_str(&rest[..i]);
+            if word_start {
+                rewritten.push_str(&format!("--{long} = "));
+            } else {
+                rewritten.push_str(&pattern);
+            }
+            rest = &rest[i + pattern.len()..];
+        }
+        rewritten.push_str(rest);
+        out = rewritten;
+    }
+    out
+}
+
+/// A matcher's error as the command line should show it: a parameter named as
+/// the option the user typed (`--sparsity`), other parameters in its reason
+/// too, and descriptor rows named with their file.
+fn for_the_command_line(
+    e: spl_baselines::Error,
+    subcommand: &str,
+    reference: Option<&Path>,
+    query: Option<&Path>,
+) -> spl_baselines::Error {
+    use spl_baselines::Error::Core;
+    match e {
+        Core(spl_core::Error::Param {
+            name,
+            value,
+            reason,
+        }) => Core(spl_core::Error::Param {
+            name: option_for(subcommand, &name).unwrap_or(name),
+            value,
+            reason: options_in(subcommand, &reason),
+        }),
+        Core(spl_core::Error::ZeroNorm {
+            what,
+            first,
+            count,
+            total,
+            rows,
+            min_norm,
+        }) => {
+            let file = if what.starts_with("reference") {
+                reference.map(|p| format!(" {} (--reference)", p.display()))
+            } else if what.starts_with("query") {
+                query.map(|p| format!(" {} (--query)", p.display()))
+            } else {
+                None
+            };
+            Core(spl_core::Error::ZeroNorm {
+                what: format!("{what}{}", file.unwrap_or_default()),
+                first,
+                count,
+                total,
+                rows,
+                min_norm,
+            })
+        }
+        e => e,
+    }
+}
+
 fn real_main() -> Result<()> {
     let (cli, settings) = spl_core::record::parse_args::<Cli>();
+    let subcommand = cli.method.name();
     let record = spl_core::record::RunRecord::start("spl-match", env!("CARGO_PKG_VERSION"))
         .with_settings(settings);
     let mut notes = Vec::new();
@@ -638,7 +765,15 @@ fn real_main() -> Result<()> {
         record: Some(record),
         progress,
     };
-    let summary = run(&cfg).context("spl-match failed")?;
+    let (reference, query) = match &cfg.inputs {
+        MatchInputs::Traversals { reference, query } => {
+            (Some(reference.clone()), Some(query.clone()))
+        }
+        MatchInputs::Matrix { .. } => (None, None),
+    };
+    let summary = run(&cfg)
+        .map_err(|e| for_the_command_line(e, subcommand, reference.as_deref(), query.as_deref()))
+        .context("spl-match failed")?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -670,4 +805,51 @@ fn real_main() -> Result<()> {
         eprintln!("{n}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn library_parameters_are_named_as_the_options_typed() {
+        assert_eq!(
+            option_for("mcn", "columns_per_pattern").as_deref(),
+            Some("--columns-per-pattern")
+        );
+        assert_eq!(
+            option_for("mcn", "random_projection").as_deref(),
+            Some("--projection")
+        );
+        assert_eq!(
+            option_for("ism", "window").as_deref(),
+            Some("--fan-out-window")
+        );
+        assert_eq!(option_for("seqslam", "window").as_deref(), Some("--window"));
+        assert_eq!(option_for("delta", "l").as_deref(), Some("--l"));
+        assert_eq!(
+            option_for("seqslam", "matrix_kind").as_deref(),
+            Some("--matrix-kind")
+        );
+        assert_eq!(
+            option_for("ism", "cost matrix [reference 0, query 1]"),
+            None
+        );
+        assert_eq!(
+            options_in(
+                "mcn",
+                "is larger than max_active_columns = 10 (with cells_per_column = 4, not \
+                 xmax_active_columns = 1)"
+            ),
+            "is larger than --max-active-columns = 10 (with --cells-per-column = 4, not \
+             xmax_active_columns = 1)"
+        );
+        assert_eq!(
+            options_in(
+                "seqslam",
+                "with ds = 10, vmin = 0.8 and vmax = 1e9; ds + 1 frames"
+            ),
+            "with --ds = 10, --vmin = 0.8 and --vmax = 1e9; ds + 1 frames"
+        );
+    }
 }

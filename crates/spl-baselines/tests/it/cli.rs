@@ -193,6 +193,218 @@ fn invalid_parameters_fail_before_any_work_naming_the_value() {
     );
 }
 
+/// Runs `spl-match` with `args` (the method and its options) on two
+/// descriptor files, quietly, into `out`.
+fn match_into(args: &[&str], reference: &str, query: &str, out: &Path) -> std::process::Output {
+    let mut a = args.to_vec();
+    a.extend([
+        "--reference",
+        reference,
+        "--query",
+        query,
+        "--quiet",
+        "--out",
+    ]);
+    a.push(out.to_str().unwrap());
+    spl_match(&a)
+}
+
+/// Issue 29: every method that compares descriptors by cosine refuses
+/// all-zero (and subnormal) rows, naming the file, the row and how many;
+/// the differences that are not cosine take them as frames.
+#[test]
+fn zero_descriptor_rows_are_refused_by_every_cosine_method_naming_file_row_and_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = fixture(dir.path());
+    let mut zr = spl_core::npy::read_f32_2d(Path::new(&r)).unwrap();
+    zr.row_mut(3).fill(0.0);
+    zr.row_mut(17).fill(1e-40);
+    let zr_path = dir.path().join("zero-rows.npy");
+    spl_core::npy::write_f32(&zr_path, &zr).unwrap();
+    let zr_path = zr_path.display().to_string();
+    let cosine: [&[&str]; 9] = [
+        &["pairwise"],
+        &["seqslam", "--difference", "cosine"],
+        &["hmm", "--difference", "cosine"],
+        &["able", "--distance", "cosine"],
+        &["opr"],
+        &["ism"],
+        &["vpr"],
+        &["mcn"],
+        &["fusion"],
+    ];
+    for method in cosine {
+        for (reference, query, side) in [(&zr_path, &q, "reference"), (&r, &zr_path, "query")] {
+            let out = dir.path().join(format!("{}-{side}", method.join("-")));
+            let o = match_into(method, reference, query, &out);
+            let err = stderr(&o);
+            assert!(!o.status.success(), "{method:?} {side}: {err}");
+            assert!(
+                err.contains(&format!(
+                    "{side} descriptors {zr_path} (--{side}): 2 of 40 row(s) have zero L2 norm"
+                )) && err.contains("first row 3 (rows 3, 17)")
+                    && err.contains("cosine similarity is undefined"),
+                "{method:?} {side}: {err}"
+            );
+            assert!(!out.exists(), "{method:?}: nothing is written");
+        }
+    }
+    let others: [&[&str]; 4] = [
+        &["pairwise", "--metric", "l2"],
+        &["seqslam", "--difference", "sad"],
+        &["hmm", "--difference", "l2"],
+        &["able"],
+    ];
+    for method in others {
+        let o = match_into(method, &zr_path, &q, &dir.path().join(method.join("-")));
+        assert!(o.status.success(), "{method:?}: {}", stderr(&o));
+    }
+    // Delta Descriptors compare changes: a zero frame is a frame, but a still
+    // stretch of zero frames gives zero deltas, which are refused.
+    let delta = ["delta", "--l", "4"];
+    let o = match_into(&delta, &zr_path, &q, &dir.path().join("delta-zero-frame"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut still = zr.clone();
+    for t in 20..30 {
+        still.row_mut(t).fill(0.0);
+    }
+    let still_path = dir.path().join("still.npy");
+    spl_core::npy::write_f32(&still_path, &still).unwrap();
+    let still = still_path.to_str().unwrap();
+    let o = match_into(&delta, &r, still, &dir.path().join("delta-still"));
+    assert!(
+        !o.status.success()
+            && stderr(&o).contains(&format!(
+                "query delta descriptors {} (--query): 7 of 40 row(s) have zero L2 norm",
+                still_path.display()
+            )),
+        "{}",
+        stderr(&o)
+    );
+}
+
+/// Issue 29: parameters that make a method meaningless, or its memory or
+/// time unbounded, fail before any work, naming the option as typed.
+#[test]
+fn meaningless_or_unbounded_parameters_fail_before_any_work_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = fixture(dir.path());
+    let max = usize::MAX.to_string();
+    let max_step = format!("--max-step = {max}");
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (
+            vec!["mcn", "--sparsity", "1"],
+            vec!["--sparsity = 1:", "every code is the same"],
+        ),
+        (
+            vec!["mcn", "--projection-dim", "2", "--sparsity", "0.8"],
+            vec!["--sparsity = 0.8", "every one of the 2 bits"],
+        ),
+        (
+            vec!["mcn", "--columns-per-pattern", "200"],
+            vec!["--columns-per-pattern = 200", "--max-active-columns = 100"],
+        ),
+        (
+            vec!["mcn", "--cells-per-column", "1000000000"],
+            vec!["--cells-per-column = 1000000000", "32-bit cell indices"],
+        ),
+        // Fits for one frame, not for the 40 of the traversals.
+        (
+            vec!["mcn", "--cells-per-column", "2000000"],
+            vec![
+                "--cells-per-column = 2000000",
+                "on 40 reference and 40 query frame(s)",
+                "more than the 8 GiB",
+            ],
+        ),
+        (
+            vec!["seqslam", "--vmax", "1e12"],
+            vec![
+                "--vmax = 1000000000000",
+                "--ds = 10, --vmin = 0.8",
+                "1048576",
+            ],
+        ),
+        (
+            vec!["seqslam", "--ds", "2000000", "--vmin", "1", "--vmax", "1"],
+            vec!["--ds = 2000000", "trajectory offsets"],
+        ),
+        (
+            vec!["seqslam", "--vmin", "5", "--vmax", "5"],
+            vec!["--vmin = 5", "spans 51 reference frames", "(40 frames)"],
+        ),
+        (
+            vec!["seqslam", "--r-window", "80"],
+            vec!["--r-window = 80", "every confidence would be 1"],
+        ),
+        (
+            vec!["hmm", "--max-step", &max],
+            vec![&max_step, "at most 1048576"],
+        ),
+        (
+            vec!["hmm", "--min-step", "40", "--max-step", "41"],
+            vec!["--min-step = 40", "(40 places)"],
+        ),
+    ];
+    for (args, needles) in &cases {
+        let out = dir.path().join("bad");
+        let t = std::time::Instant::now();
+        let o = match_into(args, &r, &q, &out);
+        let err = stderr(&o);
+        assert!(
+            !o.status.success() && err.starts_with("error: "),
+            "{args:?}: {err}"
+        );
+        for n in needles {
+            assert!(err.contains(n), "{args:?}: {n:?} not in {err}");
+        }
+        assert!(!out.exists(), "{args:?}: nothing is written");
+        assert!(
+            t.elapsed().as_secs() < 20,
+            "{args:?}: refused before the work"
+        );
+    }
+    // A fan-out beyond the reference overflowed r + K and panicked: it means
+    // "any place" and runs.
+    for method in ["opr", "vpr"] {
+        let o = match_into(
+            &[method, "--fan-out", &max],
+            &r,
+            &q,
+            &dir.path().join(method),
+        );
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+    }
+}
+
+/// Issue 29: a query that no reference frame resembles (cosine ≤ 0 with all:
+/// node cost f64::MAX) was listed by VPR (and OPR) as matched with
+/// confidence −inf; it is not scored now, and its scores column is NaN.
+#[test]
+fn a_query_with_no_finite_score_is_not_scored() {
+    let dir = tempfile::tempdir().unwrap();
+    let (r, q) = fixture(dir.path());
+    let mut neg = spl_core::npy::read_f32_2d(Path::new(&q)).unwrap();
+    neg.row_mut(12).mapv_inplace(|v| -v);
+    let neg_path = dir.path().join("negated.npy");
+    spl_core::npy::write_f32(&neg_path, &neg).unwrap();
+    for method in ["vpr", "opr"] {
+        let out = dir.path().join(method);
+        let o = match_into(&[method], &r, neg_path.to_str().unwrap(), &out);
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        let m = Matches::read_csv(&out.join("matches.csv")).unwrap();
+        assert!(m.best[12].is_none(), "{method}: {:?}", m.best[12]);
+        assert!(
+            m.best.iter().flatten().all(|b| b.score.is_finite()),
+            "{method}"
+        );
+        let s = ScoreMatrix::read_npy(&out.join("scores.npy")).unwrap();
+        assert!(s.scores.column(12).iter().all(|v| v.is_nan()), "{method}");
+        let csv = std::fs::read_to_string(out.join("matches.csv")).unwrap();
+        assert!(!csv.contains("inf"), "{method}: {csv}");
+    }
+}
+
 #[test]
 fn image_folders_and_precomputed_matrices() {
     let dir = tempfile::tempdir().unwrap();
@@ -562,7 +774,7 @@ fn fusion_reads_positions_and_names_bad_inputs() {
         bad.to_str().unwrap(),
     ]);
     assert!(
-        stderr(&o).contains("speed_prior") && stderr(&o).contains("2 speeds"),
+        stderr(&o).contains("--speed-prior") && stderr(&o).contains("2 speeds"),
         "{}",
         stderr(&o)
     );

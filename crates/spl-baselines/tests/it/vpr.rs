@@ -183,7 +183,7 @@ fn spl_match_vpr_runs_end_to_end_and_names_bad_parameters() {
     ]);
     assert!(!bad.status.success());
     assert!(
-        stderr(&bad).contains("lost_ratio = 1.5"),
+        stderr(&bad).contains("--lost-ratio = 1.5"),
         "{}",
         stderr(&bad)
     );
