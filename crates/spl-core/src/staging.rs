@@ -563,7 +563,7 @@ pub struct RunOutput {
     // Field order: the staging folder goes before the claim is released.
     staging: Staging,
     _claim: Claim,
-    run_files: Vec<&'static str>,
+    run_files: Vec<String>,
     run_id: String,
     files: BTreeMap<String, FileDigest>,
 }
@@ -574,7 +574,7 @@ impl RunOutput {
     /// ([`Error::Exists`]), and opens the staging folder. `run_files` are
     /// every file or folder name the tool may write (all of them are
     /// replaced: none of the old run's is kept beside the new one).
-    pub fn begin(out: &Path, run_files: &[&'static str], force: bool) -> Result<Self> {
+    pub fn begin(out: &Path, run_files: &[&str], force: bool) -> Result<Self> {
         let claim = Claim::take(out)?;
         recover(claim.out(), run_files)?;
         if !force {
@@ -590,7 +590,7 @@ impl RunOutput {
         Ok(RunOutput {
             staging,
             _claim: claim,
-            run_files: run_files.to_vec(),
+            run_files: run_files.iter().map(|f| f.to_string()).collect(),
             run_id: new_run_id(),
             files: BTreeMap::new(),
         })
@@ -654,6 +654,22 @@ impl RunOutput {
         }
     }
 
+    /// The manifest (`"run_id"`, `"run_files"`) appended to the pretty
+    /// JSON object `text`, keeping the object's own text as it is; `None`
+    /// when `text` is not a JSON object.
+    pub fn append_manifest(&self, text: &str) -> Option<String> {
+        let body = text.trim_end();
+        let inner = body.strip_prefix('{')?.strip_suffix('}')?.trim_end();
+        let files = serde_json::to_string_pretty(&self.files)
+            .expect("digests serialise")
+            .replace('\n', "\n  ");
+        let sep = if inner.trim().is_empty() { "" } else { "," };
+        Some(format!(
+            "{{{inner}{sep}\n  \"{RUN_ID}\": {},\n  \"{RUN_FILES}\": {files}\n}}\n",
+            Value::String(self.run_id.clone())
+        ))
+    }
+
     /// Writes `json` with the manifest as `name` (the run's `run.json`),
     /// pretty-printed with a final newline.
     pub fn write_run_json(&mut self, name: &str, json: &Value) -> Result<()> {
@@ -674,7 +690,8 @@ impl RunOutput {
             run_files,
             ..
         } = self;
-        staging.commit(&run_files)?;
+        let names: Vec<&str> = run_files.iter().map(String::as_str).collect();
+        staging.commit(&names)?;
         drop(_claim);
         Ok(out)
     }
@@ -911,5 +928,26 @@ mod tests {
             RunManifest::from_run_json(&out, &serde_json::json!({"method": "x"})).unwrap(),
             None
         );
+    }
+
+    #[test]
+    fn the_manifest_appended_to_a_json_text_keeps_its_order() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut run = RunOutput::begin(&tmp.path().join("r"), &["a"], false).unwrap();
+        run.write("a", b"x").unwrap();
+        let text = "{\n  \"z\": 1,\n  \"a\": [\n    2\n  ]\n}\n";
+        let with = run.append_manifest(text).unwrap();
+        assert!(with.starts_with("{\n  \"z\": 1,\n  \"a\": [\n    2\n  ],\n  \"run_id\""));
+        let v: Value = serde_json::from_str(&with).unwrap();
+        let m = RunManifest::from_run_json(Path::new("m.json"), &v)
+            .unwrap()
+            .unwrap();
+        assert_eq!(m.run_id, run.run_id());
+        m.check(run.dir(), "a", b"x").unwrap();
+        assert_eq!(
+            run.append_manifest("{}").map(|t| t.contains("run_files")),
+            Some(true)
+        );
+        assert_eq!(run.append_manifest("[1]"), None);
     }
 }

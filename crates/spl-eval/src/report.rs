@@ -398,6 +398,79 @@ impl Outputs {
         }
         Ok(())
     }
+
+    /// Writes every file as one run of the folder `out`
+    /// ([`spl_core::staging::RunOutput`]): the folder is claimed (a second
+    /// run on it fails at once, naming this one's pid), the files are
+    /// written beside it and swapped in together, and none of `run_files`
+    /// (every name the tool may write there) of an older run is kept beside
+    /// them. `manifest_in`, one of the files and a JSON object, gets the
+    /// run's id and the other files' digests. Without `force`, refuses
+    /// (before writing anything) when any of the files exists. Every file
+    /// must lie directly in `out`.
+    pub fn write_run(
+        &self,
+        out: &Path,
+        run_files: &[&str],
+        manifest_in: &str,
+        force: bool,
+    ) -> Result<()> {
+        let mut names: Vec<&str> = run_files.to_vec();
+        for (path, _) in &self.files {
+            let name = path
+                .strip_prefix(out)
+                .ok()
+                .and_then(|p| p.to_str())
+                .filter(|n| !n.is_empty() && !n.contains(std::path::MAIN_SEPARATOR))
+                .ok_or_else(|| {
+                    Error::param(
+                        "output",
+                        path.display(),
+                        format!("not a file of {}", out.display()),
+                    )
+                })?;
+            if !names.contains(&name) {
+                names.push(name);
+            }
+        }
+        let mut run = match spl_core::staging::RunOutput::begin(out, &names, force) {
+            Err(spl_core::Error::Exists { .. }) => {
+                let existing: Vec<String> = names
+                    .iter()
+                    .map(|n| out.join(n))
+                    .filter(|p| p.exists())
+                    .map(|p| p.display().to_string())
+                    .collect();
+                return Err(Error::param(
+                    "output",
+                    existing.join(", "),
+                    "already exists; pass --force to overwrite",
+                ));
+            }
+            r => r?,
+        };
+        let mut manifest = None;
+        for (path, bytes) in &self.files {
+            let name = path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .expect("checked above");
+            if name == manifest_in {
+                manifest = Some(bytes);
+                continue;
+            }
+            run.write(name, bytes)?;
+        }
+        if let Some(bytes) = manifest {
+            let text = std::str::from_utf8(bytes)
+                .ok()
+                .and_then(|t| run.append_manifest(t))
+                .ok_or_else(|| Error::param("output", manifest_in, "not a JSON object"))?;
+            run.write(manifest_in, text.as_bytes())?;
+        }
+        run.commit()?;
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -163,3 +163,56 @@ fn a_folder_rewritten_while_it_is_evaluated_gives_one_runs_report() {
         assert!(reports >= 20, "only {reports} of 30 reports");
     });
 }
+
+#[test]
+fn the_evaluation_folder_is_one_run_and_claimed_while_written() {
+    let d = tempfile::tempdir().unwrap();
+    let (r, q) = traversals(d.path(), 40);
+    spl_match(&config(pairwise(), &r, &q, &d.path().join("a"), false)).unwrap();
+    let eval = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "evaluate",
+            "--method",
+            "A=a",
+            "--out",
+            out,
+            "--tolerance",
+            "2",
+        ];
+        args.extend(extra);
+        spl_eval(&args, d.path())
+    };
+    let o = eval("e", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = d.path().join("e");
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(e.join("metrics.json")).unwrap()).unwrap();
+    let manifest = spl_core::staging::RunManifest::from_run_json(&e.join("metrics.json"), &m)
+        .unwrap()
+        .expect("metrics.json names the run's files");
+    for f in [
+        "metrics.csv",
+        "pr_curves.csv",
+        "report.md",
+        "pr.png",
+        "pr.svg",
+    ] {
+        manifest
+            .check(&e, f, &std::fs::read(e.join(f)).unwrap())
+            .unwrap();
+    }
+    // A run without figures replaces the older run's figures too.
+    let o = eval("e", &["--no-figures", "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!e.join("pr.png").exists(), "an older run's figure was kept");
+    // While another process holds the folder, the evaluation fails at once.
+    let claim = spl_core::staging::Claim::take(&e).unwrap();
+    let o = eval("e", &["--no-figures", "--force"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains(&format!("another run (pid {})", std::process::id())),
+        "{err}"
+    );
+    drop(claim);
+}

@@ -14,6 +14,22 @@ use spl_eval::{
 };
 use std::path::{Path, PathBuf};
 
+/// Every file `spl-eval evaluate` may write into its folder: a new run
+/// replaces all of them (an older run's figures are not kept beside a run
+/// without figures).
+const EVALUATE_OUTPUTS: [&str; 10] = [
+    "metrics.json",
+    "metrics.csv",
+    "pr_curves.csv",
+    "report.md",
+    "pr.png",
+    "pr.svg",
+    "auc_vs_tolerance.png",
+    "auc_vs_tolerance.svg",
+    "strip.png",
+    "strip.svg",
+];
+
 /// Frame tolerance when no ground-truth option is given (stated in the
 /// report and on the terminal).
 const DEFAULT_TOLERANCE: usize = 10;
@@ -596,7 +612,9 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     files.add(out.join("metrics.csv"), report.metrics_csv());
     files.add(out.join("pr_curves.csv"), report.pr_csv());
     files.add(out.join("report.md"), report.markdown(&fig_refs));
-    files.write(a.common.force)?;
+    // One unit: claimed, written beside the folder and swapped in whole,
+    // with metrics.json naming the run and the other files by digest.
+    files.write_run(out, &EVALUATE_OUTPUTS, "metrics.json", a.common.force)?;
     clock.lap("render and write outputs");
     print_summary(&report, &files);
     Ok(())
