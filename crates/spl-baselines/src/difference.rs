@@ -24,7 +24,7 @@ pub enum Difference {
     /// number of *reference frames* (`n = size(preprocessing, 2)`), not the pixel
     /// count; it is a constant that contrast enhancement cancels.
     Sad,
-    /// Cosine distance `1 − r̂·q̂` (rows L2-normalised; a zero row has cosine 0).
+    /// Cosine distance `1 − r̂·q̂` (rows L2-normalised; the matchers refuse a row of zero norm).
     Cosine,
     /// Euclidean distance `‖r − q‖`.
     L2,

@@ -25,6 +25,8 @@
 //!   node per query; with [`OprOutput::Online`] the best hypothesis right after
 //!   each query was processed. Confidence: `−cost` of the matched node (higher =
 //!   better); the code's hidden nodes are those with confidence `< −non_match_cost`.
+//!   A node of cost `f64::MAX` has no finite confidence: its query is not
+//!   scored (no match) rather than matched with confidence `−∞`.
 //! - scores: `−accumulated cost` of every node the search visited, `−inf` for
 //!   nodes it never reached (the point of the lazy search is that most of the
 //!   matrix is never looked at).

@@ -54,7 +54,9 @@
 //! `−non_match_cost`); scores `−acc` of every node the search visited, `−∞`
 //! elsewhere (ISM, OPR and VPR all score a node by its negated accumulated
 //! cost). Only entries of one column compare, and after a relocalisation the
-//! accumulated costs restart.
+//! accumulated costs restart. A matched node of cost `f64::MAX` (similarity
+//! below 1e-9) leaves its query unscored, and a column without a finite
+//! score (every accumulated cost past `f32`'s range) is NaN.
 //!
 //! # Differences from the code
 //!
