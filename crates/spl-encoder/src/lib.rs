@@ -13,6 +13,7 @@ pub mod bayer;
 pub mod error;
 pub mod extract;
 pub mod fit;
+pub mod manifest;
 pub mod net;
 pub mod preprocess;
 pub mod weights;

@@ -20,15 +20,7 @@ pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
 /// ImageNet channel standard deviations (RGB, [0, 1] scale).
 pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
 
-/// How pixel values are mapped before the first convolution.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum InputNorm {
-    /// RGB scaled to [0, 1], minus [`IMAGENET_MEAN`], divided by [`IMAGENET_STD`].
-    ImagenetRgb,
-    /// Channels in BGR order, 0…255, minus `mean` (given in BGR order).
-    CaffeBgr { mean: [f32; 3] },
-}
+pub use crate::manifest::InputNorm;
 
 /// How an image is brought to the network's input size.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -8,70 +8,24 @@
 
 use crate::error::{Error, Result};
 use crate::net::{Encoder, EncoderConfig};
-use crate::preprocess::InputNorm;
-use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tch::{nn, Device, Kind, Tensor};
 
-/// The manifest format written and accepted by this crate.
-pub const MANIFEST_FORMAT: &str = "spl-encoder-weights/1";
-
-/// What a weight file is and how to use it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    /// Always [`MANIFEST_FORMAT`].
-    pub format: String,
-    /// Short identifier recorded with every descriptor file.
-    pub id: String,
-    /// One sentence for people: what these weights are (and are not).
-    pub description: String,
-    /// True only for the weights the paper used (NetVLAD trained on Pitts30k).
-    pub paper_weights: bool,
-    /// The architecture the tensors belong to.
-    pub architecture: EncoderConfig,
-    /// The input normalisation the trunk was trained with.
-    pub input: InputNorm,
-    /// Order of the flattened VLAD vector: `cluster-major` (index k·D + d).
-    pub flatten: String,
-    /// File name of the tensors, relative to the manifest.
-    pub weights_file: String,
-    /// Where the tensors came from: source files and their sha256, fitting
-    /// settings, converter version.
-    pub provenance: serde_json::Value,
-    /// The run record (`spl_core::record`) of the `spl-weights fit` that
-    /// made the weights; `None` for manifests written by the converters.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub record: Option<spl_core::record::RunRecord>,
-}
+pub use crate::manifest::{Manifest, MANIFEST_FORMAT};
 
 impl Manifest {
-    /// Reads and checks a manifest.
+    /// Reads and checks a manifest ([`Manifest::parse`]), naming the file
+    /// in errors.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Manifest {
+        let bytes = std::fs::read(path).map_err(|e| Error::Manifest {
             path: path.to_path_buf(),
             reason: e.to_string(),
         })?;
-        let m: Manifest = serde_json::from_str(&text).map_err(|e| Error::Manifest {
+        Manifest::parse(&bytes).map_err(|reason| Error::Manifest {
             path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
-        if m.format != MANIFEST_FORMAT {
-            return Err(Error::Manifest {
-                path: path.to_path_buf(),
-                reason: format!("format {:?}, expected {MANIFEST_FORMAT:?}", m.format),
-            });
-        }
-        if m.flatten != "cluster-major" {
-            return Err(Error::Manifest {
-                path: path.to_path_buf(),
-                reason: format!(
-                    "flatten {:?} is not supported (only cluster-major, as Patch-NetVLAD)",
-                    m.flatten
-                ),
-            });
-        }
-        Ok(m)
+            reason,
+        })
     }
 
     /// Writes the manifest atomically.
@@ -105,7 +59,9 @@ pub fn resolve_pair(path: &Path) -> Result<(PathBuf, PathBuf)> {
     Ok((manifest, weights))
 }
 
-/// Reads every tensor of a safetensors file, keyed by name.
+/// Reads every tensor of a safetensors file, keyed by name. The file is
+/// checked by [`spl_core::safetensors::parse`] (header length, shapes,
+/// offsets, all against the file's own size) before libtorch sees any of it.
 pub fn read_tensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
     if !path.is_file() {
         return Err(Error::Weights {
@@ -113,11 +69,44 @@ pub fn read_tensors(path: &Path) -> Result<BTreeMap<String, Tensor>> {
             reason: "file not found".into(),
         });
     }
-    let named = Tensor::read_safetensors(path).map_err(|e| Error::Weights {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    tensors_of(path, &bytes)
+}
+
+/// The tensors of the safetensors bytes `bytes` (`path` names the file in errors).
+pub fn tensors_of(path: &Path, bytes: &[u8]) -> Result<BTreeMap<String, Tensor>> {
+    use spl_core::safetensors::Dtype;
+    let bad = |reason: String| Error::Weights {
         path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    Ok(named.into_iter().collect())
+        reason,
+    };
+    let views = spl_core::safetensors::parse(bytes).map_err(bad)?;
+    let mut out = BTreeMap::new();
+    for v in views {
+        let kind = match v.dtype {
+            Dtype::Bool => Kind::Bool,
+            Dtype::U8 => Kind::Uint8,
+            Dtype::I8 => Kind::Int8,
+            Dtype::I16 => Kind::Int16,
+            Dtype::I32 => Kind::Int,
+            Dtype::I64 => Kind::Int64,
+            Dtype::F16 => Kind::Half,
+            Dtype::BF16 => Kind::BFloat16,
+            Dtype::F32 => Kind::Float,
+            Dtype::F64 => Kind::Double,
+            other => {
+                return Err(bad(format!(
+                    "tensor {:?} has dtype {other:?}, which libtorch does not hold",
+                    v.name
+                )))
+            }
+        };
+        let shape: Vec<i64> = v.shape.iter().map(|&d| d as i64).collect();
+        let t = Tensor::f_from_data_size(v.data, &shape, kind)
+            .map_err(|e| bad(format!("tensor {:?}: {e}", v.name)))?;
+        out.insert(v.name, t);
+    }
+    Ok(out)
 }
 
 /// Checks that `tensors` holds exactly the keys and shapes `config` needs.
@@ -255,6 +244,7 @@ pub fn save(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::preprocess::InputNorm;
 
     fn tiny() -> EncoderConfig {
         EncoderConfig {
@@ -377,6 +367,29 @@ mod tests {
             err.contains("\"pool.centroids\" has 10 non-finite"),
             "{err}"
         );
+    }
+
+    /// What a weights file declares is checked against its size before
+    /// libtorch is handed any of it, and the error names the file.
+    #[test]
+    fn a_hostile_safetensors_header_is_an_error_naming_the_file() {
+        let p = Path::new("w.safetensors");
+        let mut past = u64::MAX.to_le_bytes().to_vec();
+        past.extend_from_slice(b"{}");
+        let huge = br#"{"t":{"dtype":"F32","shape":[4611686018427387904,4],"data_offsets":[0,0]}}"#;
+        let mut shape = (huge.len() as u64).to_le_bytes().to_vec();
+        shape.extend_from_slice(huge);
+        for (bytes, want) in [(past, "past the end"), (shape, "more bytes than any file")] {
+            let e = tensors_of(p, &bytes).unwrap_err().to_string();
+            assert!(e.contains("w.safetensors") && e.contains(want), "{e}");
+        }
+        let ok = br#"{"t":{"dtype":"F32","shape":[1,2],"data_offsets":[0,8]}}"#;
+        let mut b = (ok.len() as u64).to_le_bytes().to_vec();
+        b.extend_from_slice(ok);
+        b.extend_from_slice(&[0, 0, 128, 63, 0, 0, 0, 64]);
+        let t = tensors_of(p, &b).unwrap();
+        assert_eq!(t["t"].size(), vec![1, 2]);
+        assert_eq!(t["t"].double_value(&[0, 1]), 2.0);
     }
 
     #[test]
