@@ -3,6 +3,7 @@
 #   make test        set everything up (libtorch, Python helpers, weights, data) and run the tests
 #   make reproduce   set everything up and run the paper's experiments on the embedded default
 #   make bench       the side-by-side benchmarks (BENCHMARKS.md)
+#   make fuzz        every reader of outside files under cargo-fuzz, FUZZ_SECONDS (600) each
 #
 # Every target installs what it needs itself. A LIBTORCH you set (for example a CUDA build of
 # libtorch 2.11.0) wins over the CPU libtorch that `make setup` fetches into .libtorch/.
@@ -46,7 +47,7 @@ HED_TRUNK := models/built/hed-bsds500-vgg16-trunk.safetensors
 HED_WEIGHTS_NAME := offline-hed-vgg16-netvlad8-gp-dayright
 HED_WEIGHTS := models/built/$(HED_WEIGHTS_NAME).json
 
-.PHONY: all setup libtorch venv build weights weights-hed weights-paper data test reproduce bench fmt lint clean help
+.PHONY: all setup libtorch venv build weights weights-hed weights-paper data test reproduce bench fuzz fmt lint clean help
 
 all: build
 
@@ -149,6 +150,14 @@ reproduce: setup build weights data-gardens_point data-nordland_64x32 data-nordl
 
 bench: setup build weights
 	@for s in scripts/bench-*.sh; do echo "== $$s"; bash $$s; done
+
+# Every reader of outside files (pickle, .npy, ground-truth and positions CSV, weights manifest,
+# safetensors) under cargo-fuzz, one target after another, FUZZ_SECONDS each (default 600), with
+# 1 GB of memory and 1 s per input at most (scripts/fuzz.sh; nightly Rust and cargo-fuzz are
+# installed if missing). FUZZ_TARGETS picks some.
+FUZZ_SECONDS ?= 600
+fuzz:
+	FUZZ_SECONDS=$(FUZZ_SECONDS) scripts/fuzz.sh
 
 fmt:
 	$(CARGO) fmt --all
