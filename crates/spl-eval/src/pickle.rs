@@ -417,12 +417,20 @@ const MAX_DEPTH: usize = 100;
 /// numpy's own limit on an array's dimensions (`NPY_MAXDIMS`).
 const MAX_RANK: usize = 64;
 
+/// How many values one byte of a pickle may make. numpy's own files make
+/// fewer than one: an integer takes 2 bytes or more (`K` and its byte), a
+/// list 2 (`]`, and its append), an array's raw `u1` data 1 per value.
+const VALUES_PER_BYTE: usize = 2;
+
 /// Turns the machine's arena into [`Plain`] values, within bounds that a
 /// file cannot talk it out of: nesting at most [`MAX_DEPTH`] deep, no value
-/// that contains itself, and at most `budget` values made in all, so that a
-/// value shared through the memo many times (a list of the same list, twice
-/// over, sixty times) cannot expand to more than a small multiple of the
-/// file's size.
+/// that contains itself, and at most [`VALUES_PER_BYTE`] values made per
+/// byte of the pickle (+ 1024), so that a value shared through the memo
+/// many times (a list of the same list, twice over, sixty times) cannot
+/// expand past a small multiple of the file's size: a value is 32 bytes,
+/// so the values take at most 64 times the pickle's size, and the machine's
+/// arena (one entry of 56 bytes per opcode at most, an opcode at least one
+/// byte) about as much again.
 struct Reader<'a> {
     arena: &'a [Value],
     /// The pickle's size in bytes.
@@ -439,7 +447,7 @@ impl<'a> Reader<'a> {
         Reader {
             arena,
             size,
-            budget: std::cell::Cell::new(size.saturating_mul(4).saturating_add(1024)),
+            budget: std::cell::Cell::new(size.saturating_mul(VALUES_PER_BYTE).saturating_add(1024)),
             active: std::cell::RefCell::new(vec![false; arena.len()]),
         }
     }
@@ -1157,6 +1165,36 @@ mod tests {
         let (arena, root) = Machine::new(&p).run().unwrap();
         let v = Reader::new(&arena, p.len()).plain(root, 0).unwrap();
         assert_eq!(v, Plain::Seq(vec![Plain::Int(5), Plain::Int(-1)]));
+    }
+
+    /// The sizes behind the memory bound in [`Reader`]'s documentation, and
+    /// a file as dense as numpy writes (one value per byte of raw `u1`
+    /// data) within the budget.
+    #[test]
+    fn the_budget_bounds_memory_and_fits_what_numpy_writes() {
+        assert!(std::mem::size_of::<Plain>() <= 32);
+        assert!(std::mem::size_of::<Value>() <= 56);
+        let mut data = b"B".to_vec();
+        data.extend_from_slice(&5000u32.to_le_bytes());
+        data.extend(std::iter::repeat_n(7u8, 5000));
+        let p = array(b"M\x88\x13", b"u1", &data);
+        let (arena, root) = Machine::new(&p).run().unwrap();
+        let Plain::Seq(v) = Reader::new(&arena, p.len()).plain(root, 0).unwrap() else {
+            panic!("not a sequence")
+        };
+        assert_eq!(v.len(), 5000);
+        // Twice over (5000 values of a 5000-byte file shared twice) fits;
+        // shared eight times it does not.
+        for (times, fits) in [(2, true), (8, false)] {
+            // The array memoised, then a list of `times` references to it.
+            let mut q = p[..p.len() - 1].to_vec();
+            q.extend_from_slice(b"q\x00(");
+            q.extend(std::iter::repeat_n(b"h\x00".as_slice(), times).flatten());
+            q.extend_from_slice(b"l.");
+            let (arena, root) = Machine::new(&q).run().unwrap();
+            let got = Reader::new(&arena, q.len()).plain(root, 0);
+            assert_eq!(got.is_ok(), fits, "{times}: {got:?}");
+        }
     }
 
     /// A dtype with an empty or non-ASCII code panicked on slicing it.
