@@ -64,6 +64,11 @@ impl Default for AbleParams {
 }
 
 impl AbleParams {
+    /// The frames each traversal needs: one concatenated sequence.
+    pub fn min_frames(&self) -> crate::MinFrames {
+        crate::MinFrames::both("length", self.length, self.length)
+    }
+
     /// The defaults below.
     pub fn new() -> Self {
         Self::default()
@@ -173,8 +178,7 @@ impl Able {
     ) -> Result<MatchOutput> {
         let d = self.params.length;
         let (n_ref, n_q) = (src.n_reference(), src.n_query());
-        validate::long_enough("length", d, d, "query", n_q)?;
-        validate::long_enough("length", d, d, "reference", n_ref)?;
+        self.params.min_frames().check(n_ref, n_q)?;
         let mut out = vec![f32::NAN; n_ref * n_q];
         for_each_block(
             src,

@@ -45,6 +45,11 @@ impl Default for DeltaParams {
 }
 
 impl DeltaParams {
+    /// The frames each traversal needs: one difference window of `L` frames.
+    pub fn min_frames(&self) -> crate::MinFrames {
+        crate::MinFrames::both("l", self.l, self.l)
+    }
+
     /// The reference default, `L = 16`.
     pub fn new() -> Self {
         Self::default()
@@ -151,8 +156,9 @@ impl Matcher for DeltaDescriptors {
     ) -> Result<MatchOutput> {
         validate::descriptor_pair(reference, query)?;
         let l = self.params.l;
-        validate::long_enough("l", l, l, "reference", reference.nrows())?;
-        validate::long_enough("l", l, l, "query", query.nrows())?;
+        self.params
+            .min_frames()
+            .check(reference.nrows(), query.nrows())?;
         let r = delta_descriptors(reference, l);
         let q = delta_descriptors(query, l);
         // The deltas are what is compared by cosine: a raw row of zeros is a

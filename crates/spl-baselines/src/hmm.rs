@@ -103,6 +103,17 @@ impl Default for HmmParams {
 }
 
 impl HmmParams {
+    /// The frames each traversal needs: `length` query frames, and at least
+    /// two reference places (a transition needs somewhere to go).
+    pub fn min_frames(&self) -> crate::MinFrames {
+        crate::MinFrames {
+            param: "length",
+            value: self.length,
+            reference: self.length.max(2),
+            query: self.length,
+        }
+    }
+
     /// The defaults below.
     pub fn new() -> Self {
         Self::default()
@@ -311,24 +322,31 @@ impl Hmm {
         }
     }
 
-    /// Runs the matcher on a difference source.
-    pub fn match_source(&self, src: &dyn DifferenceSource) -> Result<MatchOutput> {
+    /// Every check of the traversals' lengths that matching makes before any
+    /// work, for a caller that knows the lengths before the traversals exist
+    /// (a planner listing what a short route cannot run).
+    pub fn check_lengths(&self, n_ref: usize, n_q: usize) -> Result<()> {
         let p = &self.params;
-        let (n_ref, n_q) = (src.n_reference(), src.n_query());
-        validate::long_enough("length", p.length, p.length, "query", n_q)?;
-        validate::long_enough("length", p.length, p.length.max(2), "reference", n_ref)?;
+        p.min_frames().check(n_ref, n_q)?;
         if p.length > 1 && p.min_step >= n_ref {
             return Err(validate::param(
                 "min_step",
                 p.min_step,
                 format!(
                     "every move of at least {} places leaves the reference traversal ({n_ref} \
-                     places), so no path of length = {} exists",
+                         places), so no path of length = {} exists",
                     p.min_step, p.length
                 ),
             ));
         }
-        validate::ratio_window(p.r_window, n_ref)?;
+        validate::ratio_window(p.r_window, n_ref)
+    }
+
+    /// Runs the matcher on a difference source.
+    pub fn match_source(&self, src: &dyn DifferenceSource) -> Result<MatchOutput> {
+        let p = &self.params;
+        let (n_ref, n_q) = (src.n_reference(), src.n_query());
+        self.check_lengths(n_ref, n_q)?;
         let t = p.length;
         let prior = p.place_prior.then(|| self.log_place_prior(src));
         let mut out = vec![f32::NAN; n_ref * n_q];

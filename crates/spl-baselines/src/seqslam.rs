@@ -112,6 +112,12 @@ impl Default for SeqSlamParams {
 }
 
 impl SeqSlamParams {
+    /// The frames each traversal needs: a full sequence of `ds` frames and
+    /// one more (OpenSeqSLAM's trajectories span `ds + 1` frames).
+    pub fn min_frames(&self) -> crate::MinFrames {
+        crate::MinFrames::both("ds", self.ds, self.ds + 1)
+    }
+
     /// OpenSeqSLAM's defaults.
     pub fn new() -> Self {
         Self::default()
@@ -496,6 +502,15 @@ impl SeqSlam {
     }
 
     /// Refuses a search none of whose trajectories fits in a reference of
+    /// Every check of the traversals' lengths that matching makes before any
+    /// work, for a caller that knows the lengths before the traversals exist
+    /// (a planner listing what a short route cannot run).
+    pub fn check_lengths(&self, n_ref: usize, n_q: usize) -> Result<()> {
+        self.params.min_frames().check(n_ref, n_q)?;
+        self.check_reference_fits(n_ref)?;
+        validate::ratio_window(self.params.r_window, n_ref)
+    }
+
     /// `n_ref` places (every query would be unscored).
     fn check_reference_fits(&self, n_ref: usize) -> Result<()> {
         let shortest = self.trajs.iter().map(|t| t.reach).min().unwrap_or(0);
@@ -544,10 +559,7 @@ impl SeqSlam {
     pub fn match_source(&self, src: &dyn DifferenceSource) -> Result<MatchOutput> {
         let p = &self.params;
         let (n_ref, n_q) = (src.n_reference(), src.n_query());
-        validate::long_enough("ds", p.ds, p.ds + 1, "query", n_q)?;
-        validate::long_enough("ds", p.ds, p.ds + 1, "reference", n_ref)?;
-        self.check_reference_fits(n_ref)?;
-        validate::ratio_window(p.r_window, n_ref)?;
+        self.check_lengths(n_ref, n_q)?;
         let scored = self.scored_queries(n_q);
         let lead = self.lead();
         let (before, after) = match p.window {
