@@ -856,25 +856,27 @@ fn spl_run_on_two_image_folders_writes_its_report() {
     )
     .unwrap();
     let out = tmp.path().join("results");
+    assert_eq!(
+        (reference.as_path(), query.as_path()),
+        (
+            tmp.path().join("day").as_path(),
+            tmp.path().join("night").as_path()
+        )
+    );
+    // As the README shows it (issue 29): folders relative to where it runs.
     let spl_run = |name: &str| {
         let mut c = std::process::Command::new(bin.join("spl"));
         c.env_remove("SPL_WEIGHTS")
-            .arg("run")
-            .arg("--reference")
-            .arg(&reference)
-            .arg("--query")
-            .arg(&query)
-            .arg("--ground-truth")
-            .arg(tmp.path().join("gt.csv"))
+            .current_dir(tmp.path())
+            .args(["run", "--reference", "day", "--query", "night"])
+            .args(["--ground-truth", "gt.csv", "--out", "results"])
             .args([
                 "--epochs", "2", "--tw", "4", "--device", "cpu", "--run", name,
             ])
             .arg("--weights")
             .arg(default_weights())
             .arg("--bin-dir")
-            .arg(&bin)
-            .arg("--out")
-            .arg(&out);
+            .arg(&bin);
         String::from_utf8_lossy(&run_ok(&mut c).stderr).into_owned()
     };
     let t0 = Instant::now();
@@ -1042,4 +1044,60 @@ fn spl_run_on_two_image_folders_writes_its_report() {
     assert_eq!(statuses.len(), 16, "{statuses:?}");
     assert!(statuses.values().all(|s| s == "cached"), "{statuses:?}");
     assert_eq!(table(&second, "## Results"), Some(rows));
+}
+
+/// Issue 29: a route of 10 images, run exactly as the README shows `spl
+/// run` (relative folders, the default TW 10 and tolerance), gets a report:
+/// the methods that a route this short cannot feed are listed as not run,
+/// with why, and every other one is evaluated.
+#[test]
+fn spl_run_on_a_ten_image_route_reports_what_could_run() {
+    let tmp = work_dir("spl-run-short");
+    let bin = snapshot_tools(&tmp.path().join("bin"));
+    write_traversal(&tmp.path().join("my_route/day"), 10, 0, 64, 48);
+    write_traversal(&tmp.path().join("my_route/night"), 10, 2, 64, 48);
+    let mut c = std::process::Command::new(bin.join("spl"));
+    c.env_remove("SPL_WEIGHTS")
+        .current_dir(tmp.path())
+        .args([
+            "run",
+            "--reference",
+            "my_route/day",
+            "--query",
+            "my_route/night",
+        ])
+        .args(["--out", "results", "--run", "short", "--device", "cpu"])
+        .arg("--weights")
+        .arg(default_weights())
+        .arg("--bin-dir")
+        .arg(&bin);
+    run_ok(&mut c);
+    let report = std::fs::read_to_string(tmp.path().join("results/short/REPORT.md")).unwrap();
+    let rows = table(&report, "## Results").expect("a results table");
+    let labels: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "Pairwise",
+            "HMM",
+            "ABLE",
+            "OPR",
+            "ISM",
+            "MCN",
+            "VPR",
+            "Fusion-descriptors-only"
+        ]
+    );
+    for said in [
+        "**The learned models on your route reference** — skipped: the reference has 10 frames, and training needs more than TW = 10",
+        "**DD on day → night** — skipped: invalid parameter l = 16: a sequence of 16 frames is longer than the query traversal (10 frames)",
+        "**SeqSLAM-cosine on day → night** — skipped: its sequence length is TW = 10 (`--tw`)",
+        "**SeqSLAM-SAD-pixels on day → night** — skipped",
+    ] {
+        assert!(report.contains(said), "the report does not say `{said}`:\n{report}");
+    }
+    for row in &rows {
+        let auc: f64 = row[1].parse().unwrap_or(f64::NAN);
+        assert!((0.0..=100.0).contains(&auc), "{row:?}");
+    }
 }

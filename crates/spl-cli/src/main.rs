@@ -58,7 +58,10 @@ enum Cmd {
     /// stated in the report), a --ground-truth file (VPR-Bench .npy or
     /// query,reference CSV), or --radius metres from the positions. The same
     /// cached stages as `spl reproduce` (OUT/cache/), so a second run reuses
-    /// them.
+    /// them. Relative paths are read against the current folder. What depends
+    /// on the number of images is checked before any work: each side needs 2;
+    /// a method whose sequence (TW, SeqSLAM's ds, Delta's L) is longer than the
+    /// route is listed as skipped with why, and every other one still runs.
     ///
     /// Example: spl run --reference route/day --query route/night --out results
     Run(RunArgs),
@@ -248,9 +251,38 @@ fn real_main() -> Result<()> {
     }
 }
 
+/// `path` made absolute against the current folder, the error naming `flag`.
+fn absolute(flag: &str, path: &std::path::Path) -> Result<PathBuf> {
+    std::path::absolute(path).with_context(|| format!("{flag} {}", path.display()))
+}
+
+/// Every path `c` names, made absolute: the stages run tools in folders of
+/// their own and write lists of files that outlive this folder.
+fn absolute_common(c: &mut Common) -> Result<()> {
+    c.out = absolute("--out", &c.out)?;
+    c.weights = absolute("--weights", &c.weights)?;
+    if let Some(b) = &c.bin_dir {
+        c.bin_dir = Some(absolute("--bin-dir", b)?);
+    }
+    Ok(())
+}
+
 /// `spl run`.
-fn route(a: RunArgs, options: serde_json::Value) -> Result<()> {
+fn route(mut a: RunArgs, options: serde_json::Value) -> Result<()> {
     use spl_cli::experiments::route::{Route, RouteTruth, Side, DEFAULT_TOLERANCE};
+    // Resolved once, at planning: relative folders are the README's own example.
+    absolute_common(&mut a.common)?;
+    a.reference = absolute("--reference", &a.reference)?;
+    a.query = absolute("--query", &a.query)?;
+    for (flag, p) in [
+        ("--reference-positions", &mut a.reference_positions),
+        ("--query-positions", &mut a.query_positions),
+        ("--ground-truth", &mut a.ground_truth),
+    ] {
+        if let Some(path) = p.as_mut() {
+            *path = absolute(flag, path)?;
+        }
+    }
     let c = &a.common;
     let record = spl_core::record::RunRecord::start("spl run", env!("CARGO_PKG_VERSION"))
         .with_settings(options);
@@ -344,7 +376,8 @@ type WriteReport = fn(
     &spl_cli::run_report::RunInfo,
 ) -> Result<PathBuf>;
 
-fn reproduce(a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
+fn reproduce(mut a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
+    absolute_common(&mut a.common)?;
     if let Some(tw) = a.tw_sweep.iter().find(|&&t| t == 0) {
         anyhow::bail!("--tw-sweep {tw}: every TW must be at least 1");
     }

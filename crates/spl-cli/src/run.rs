@@ -5,7 +5,7 @@ use crate::plan::Plan;
 use crate::settings::Settings;
 use crate::stage::{run_logged, run_pool, StageCache};
 use crate::tools::{localize_cmd, match_cmd};
-use anyhow::Result;
+use anyhow::{Context, Result};
 use std::process::Command;
 use std::time::Instant;
 
@@ -14,11 +14,15 @@ pub fn run_one(cache: &StageCache, s: &Settings, p: &Planned) -> Result<()> {
     let threads = s.threads_per_job.to_string();
     cache.run_stage(&p.stage, |dir| match &p.action {
         Action::Extract { images, bayer } => {
+            // Absolute: spl-extract reads a relative entry against the list's
+            // own folder (the stage's), not the folder this run started in.
             let list = dir.join("images.txt");
-            let text: String = images
-                .iter()
-                .map(|p| format!("{}\n", p.display()))
-                .collect();
+            let mut text = String::new();
+            for p in images {
+                let abs = std::path::absolute(p)
+                    .with_context(|| format!("making {} absolute", p.display()))?;
+                text.push_str(&format!("{}\n", abs.display()));
+            }
             spl_core::write_atomic(&list, |w| w.write_all(text.as_bytes()))?;
             let out = dir.join("descriptors.npy");
             let mut c = Command::new(cache.tool("spl-extract")?);

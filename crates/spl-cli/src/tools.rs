@@ -285,6 +285,43 @@ impl MatchArgs {
         }
     }
 
+    /// Whether `spl-match` can run these options on traversals of
+    /// `n_reference` and `n_query` frames: the matcher's own parameter check
+    /// and the same checks of the traversals' lengths that it makes before
+    /// matching (`check_lengths`, [`spl_baselines::MinFrames`], MCN's memory
+    /// bound), so a plan learns before any work what a short route or an odd
+    /// `--tw` leaves out. `Err` is the matcher's reason, naming its parameter.
+    pub fn runs_on(&self, n_reference: usize, n_query: usize) -> Result<(), String> {
+        use spl_baselines::{AbleParams, DeltaParams, HmmParams, McnParams, SeqSlamParams};
+        let (nr, nq) = (n_reference, n_query);
+        let verdict = match self {
+            MatchArgs::SeqSlam { ds, .. } => {
+                let p = ds.map_or_else(SeqSlamParams::default, |d| SeqSlamParams::default().ds(d));
+                p.check().and_then(|m| m.check_lengths(nr, nq))
+            }
+            MatchArgs::Hmm { length, .. } => HmmParams::default()
+                .length(*length)
+                .check()
+                .and_then(|m| m.check_lengths(nr, nq)),
+            MatchArgs::Delta { l } => {
+                let p = DeltaParams::default().l(*l);
+                p.check().and_then(|_| p.min_frames().check(nr, nq))
+            }
+            MatchArgs::Able { length } => {
+                let p = AbleParams::default().length(*length);
+                p.check().and_then(|_| p.min_frames().check(nr, nq))
+            }
+            MatchArgs::Mcn => McnParams::default().check_memory(nr, nq),
+            // One frame on each side is enough for the others.
+            MatchArgs::Pairwise { .. }
+            | MatchArgs::Opr
+            | MatchArgs::Ism
+            | MatchArgs::Vpr
+            | MatchArgs::Fusion { .. } => Ok(()),
+        };
+        verdict.map_err(|e| e.to_string())
+    }
+
     /// The options as a stage key holds them: [`MatchArgs::to_args`]
     /// without file paths (a stage whose inputs are files puts their
     /// contents' hashes or stage keys beside these).

@@ -617,7 +617,8 @@ fn run_dry(dir: &std::path::Path, args: &[&str]) -> (bool, String, String) {
 #[test]
 fn spl_run_plans_what_the_inputs_allow() {
     let tmp = tempfile::tempdir().unwrap();
-    route_fixture(tmp.path(), 12);
+    // Longer than every method's sequence (Delta Descriptors' L = 16).
+    route_fixture(tmp.path(), 20);
     let (ok, out, err) = run_dry(tmp.path(), &[]);
     assert!(ok, "{err}");
     for stage in [
@@ -691,6 +692,134 @@ fn spl_run_plans_what_the_inputs_allow() {
             .starts_with("eval-"))));
 }
 
+/// Issue 29: a route of 10 images at the default TW 10 is planned with
+/// every method that can run on it, and each one that cannot (the learned
+/// model, SeqSLAM's ds + 1 frames, Delta Descriptors' L = 16) is listed as
+/// not run with its reason; an odd --tw leaves SeqSLAM out naming --tw.
+#[test]
+fn spl_run_on_a_short_route_plans_what_can_run_and_says_why_not() {
+    let tmp = tempfile::tempdir().unwrap();
+    route_fixture(tmp.path(), 10);
+    let (ok, out, err) = run_dry(tmp.path(), &[]);
+    assert!(ok, "{err}");
+    for stage in [
+        "match-route-pairwise ",
+        "match-route-hmm ",
+        "match-route-able ",
+        "match-route-opr ",
+        "match-route-ism ",
+        "match-route-mcn ",
+        "match-route-vpr ",
+        "eval-route ",
+    ] {
+        assert!(out.contains(stage), "no {stage}: {out}");
+    }
+    for absent in [
+        "train-route-",
+        "localize-route-",
+        "match-route-dd ",
+        "match-route-seqslam",
+    ] {
+        assert!(!out.contains(absent), "{absent} is planned: {out}");
+    }
+    for said in [
+        "skipped: The learned models on your route reference — the reference has 10 frames, and training needs more than TW = 10 (`--tw`)",
+        "skipped: DD on ref → qry — invalid parameter l = 16: a sequence of 16 frames is longer than the query traversal (10 frames)",
+        "skipped: SeqSLAM-cosine on ref → qry — its sequence length is TW = 10 (`--tw`): invalid parameter ds = 10: a sequence of 11 frames is longer than the query traversal (10 frames)",
+        "skipped: SeqSLAM-SAD-pixels on ref → qry — its sequence length is TW = 10",
+    ] {
+        assert!(out.contains(said), "the plan does not say `{said}`:\n{out}");
+    }
+    // HMM and ABLE need exactly TW frames: they run.
+    assert!(
+        out.contains("experiment route: ref → qry — 8 methods"),
+        "{out}"
+    );
+
+    // An odd TW: SeqSLAM's ds must be even, and the reason names --tw.
+    let (ok, out, err) = run_dry(tmp.path(), &["--tw", "5"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("train-route-reference-spl-descriptors-only "),
+        "{out}"
+    );
+    assert!(
+        out.contains("skipped: SeqSLAM-cosine on ref → qry — its sequence length is TW = 5 (`--tw`): invalid parameter ds = 5: must be even"),
+        "{out}"
+    );
+}
+
+/// Issue 29: what `spl run` used to find only after extraction and
+/// training — a route of one image, a ground-truth file that does not fit
+/// the folders or cannot be read — stops the plan, naming the file.
+#[test]
+fn spl_run_checks_route_length_and_ground_truth_at_planning() {
+    let tmp = tempfile::tempdir().unwrap();
+    route_fixture(tmp.path(), 6);
+    std::fs::create_dir_all(tmp.path().join("one")).unwrap();
+    std::fs::copy(
+        tmp.path().join("ref/img0.png"),
+        tmp.path().join("one/a.png"),
+    )
+    .unwrap();
+    let w = fake_weights(tmp.path());
+    let o = spl()
+        .args(["run", "--dry-run", "--reference", "ref", "--query", "one"])
+        .arg("--weights")
+        .arg(&w)
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    let (ok, _, err) = outcome(&o);
+    assert!(
+        !ok && err.contains("one: 1 image(s); a route needs at least 2 on each side"),
+        "{err}"
+    );
+    for (file, text, said) in [
+        ("late.csv", "0,0\n7,1\n", "query 7 out of range"),
+        ("far.csv", "query,reference\n0,0\n1,6\n", "reference 6 is listed, but the reference folder has 6 images (0..6; are the indices 1-based"),
+        ("bad.csv", "0,0\n1,x\n", "bad.csv"),
+        ("none.csv", "query,reference\n", "none.csv"),
+    ] {
+        std::fs::write(tmp.path().join(file), text).unwrap();
+        let (ok, _, err) = run_dry(tmp.path(), &["--ground-truth", file]);
+        assert!(!ok, "{file} was accepted");
+        assert!(
+            err.contains("--ground-truth") && err.contains(said),
+            "{file}: {err}"
+        );
+    }
+    // Nothing was cached: the plan stopped before any stage.
+    assert!(!tmp.path().join("results/cache").exists());
+}
+
+/// Issue 29: the same images as reference and query give 100 % everywhere;
+/// the plan says so in the terminal and in the report's data lines.
+#[test]
+fn spl_run_warns_when_reference_and_query_are_the_same_images() {
+    let tmp = tempfile::tempdir().unwrap();
+    route_fixture(tmp.path(), 12);
+    let w = fake_weights(tmp.path());
+    let o = spl()
+        .args(["run", "--dry-run", "--reference", "ref", "--query", "ref/"])
+        .arg("--weights")
+        .arg(&w)
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    let (ok, _, err) = outcome(&o);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("spl run: warning: the reference and the query are the same images"),
+        "{err}"
+    );
+    // Other images in the query folder: no warning.
+    let png = spl_data::fixtures::png_bytes(20, 12);
+    std::fs::write(tmp.path().join("qry/img3.png"), png).unwrap();
+    let (ok, _, err) = run_dry(tmp.path(), &[]);
+    assert!(ok && !err.contains("same images"), "{err}");
+}
+
 /// Bad route inputs fail before any work, naming the file or option.
 #[test]
 fn spl_run_refuses_bad_inputs_naming_them() {
@@ -707,8 +836,14 @@ fn spl_run_refuses_bad_inputs_naming_them() {
         ],
     );
     assert!(!ok);
+    // Named as resolved, from the relative names given.
+    let at = |name: &str| tmp.path().join(name).display().to_string();
     assert!(
-        err.contains("--reference-positions short.csv: 2 rows, but ref has 6 images"),
+        err.contains(&format!(
+            "--reference-positions {}: 2 rows, but {} has 6 images",
+            at("short.csv"),
+            at("ref")
+        )),
         "{err}"
     );
     // One side's positions only, or a radius without positions: usage errors.
@@ -728,7 +863,9 @@ fn spl_run_refuses_bad_inputs_naming_them() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        !o.status.success() && err.contains("--reference empty: empty: no image files"),
+        !o.status.success()
+            && err.contains(&format!("--reference: {}: ", at("empty")))
+            && err.contains("empty: no image files"),
         "{err}"
     );
 }

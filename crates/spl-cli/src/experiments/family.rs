@@ -7,7 +7,7 @@
 
 use crate::graph::{Action, MethodKind, MethodRef, Output, Phase};
 use crate::inputs::TraversalInputs;
-use crate::plan::{Experiment, FrontEnd, PaperDataset, PaperTable};
+use crate::plan::{Experiment, FrontEnd, PaperDataset, PaperTable, Skipped};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::stage::Stage;
@@ -397,6 +397,13 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
     let mut models = BTreeMap::new();
     for r in &f.references {
         let (d, inp) = traversal(r)?;
+        if let Err(why) = trains_on(s.tw, inp.images.len()) {
+            p.plan.skipped.push(Skipped {
+                what: format!("The learned models on {} {r}", f.dataset.name()),
+                why,
+            });
+            continue;
+        }
         for m in &f.models {
             let mut args = TrainArgs::model(m.arch, m.inputs, s.tw, f.epochs);
             args.schedule = f.schedule;
@@ -429,7 +436,21 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
             .iter()
             .filter(|m| !pair.positions_variant || reads_positions(m))
         {
-            let model = &models[&(pair.reference.clone(), m.label.to_string())];
+            // Not trained: the reference is too short for TW (said above).
+            let Some(model) = models.get(&(pair.reference.clone(), m.label.to_string())) else {
+                continue;
+            };
+            if qin.images.len() < s.tw {
+                p.plan.skipped.push(Skipped {
+                    what: format!("{} on {}", m.label, pair.title),
+                    why: format!(
+                        "the query has {} frames, fewer than TW = {} (`--tw`), so no window of it can be scored; a smaller --tw runs it",
+                        qin.images.len(),
+                        s.tw
+                    ),
+                });
+                continue;
+            }
             let name = format!("localize-{id}-{}", m.label.to_lowercase());
             let st = p.localize(&name, model, qd, qin, f.costs.localize * scale);
             methods.push(MethodRef {
@@ -458,6 +479,13 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
                     (json!([rd.key, qd.key]), (rd.file.clone(), qd.file.clone()))
                 }
             };
+            if let Err(why) = c.args.runs_on(rin.images.len(), qin.images.len()) {
+                p.plan.skipped.push(Skipped {
+                    what: format!("{} on {}", c.label, pair.title),
+                    why: format!("{}{why}", tw_origin(&c.args, s.tw)),
+                });
+                continue;
+            }
             let mut args = c.args.clone();
             if c.reads_positions {
                 // Both traversals need positions; without them the row is left out.
@@ -541,6 +569,35 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
     Ok(())
 }
 
+/// Whether the learned models can train on a reference of `frames` frames
+/// with window length `tw`: spl-train needs `1 ≤ TW < frames` (at least two
+/// windows, so that there are two places to tell apart).
+fn trains_on(tw: usize, frames: usize) -> std::result::Result<(), String> {
+    if tw < frames {
+        Ok(())
+    } else {
+        Err(format!(
+            "the reference has {frames} frames, and training needs more than TW = {tw} (`--tw`): a smaller --tw runs them"
+        ))
+    }
+}
+
+/// Where a classical method's sequence length comes from, when it is the
+/// run's `--tw` (so that its reason for not running names the option the
+/// user typed, not only the matcher's parameter).
+fn tw_origin(args: &MatchArgs, tw: usize) -> String {
+    let from_tw = match args {
+        MatchArgs::SeqSlam { ds, .. } => *ds == Some(tw),
+        MatchArgs::Hmm { length, .. } | MatchArgs::Able { length } => *length == tw,
+        _ => false,
+    };
+    if from_tw {
+        format!("its sequence length is TW = {tw} (`--tw`): ")
+    } else {
+        String::new()
+    }
+}
+
 /// Plans the query-perturbation sweeps of a pair: `learned` models against
 /// the pair's classical methods marked `in_sweeps`, at the levels of `kinds`.
 pub(crate) fn plan_sweeps(
@@ -621,4 +678,77 @@ fn sweep_resampled(c: &Pairing) -> Vec<crate::sweep::Classical> {
             description: format!("{}, on the resampled query", spec.description),
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{classical_on_cnn, MatchOn};
+    use crate::stage::StageCache;
+    use crate::tools::match_cmd;
+
+    /// `runs_on`, which decides at planning what a short route leaves out,
+    /// agrees with what `spl-match` itself then accepts, for every classical
+    /// method of the CNN families at several TWs and around every length
+    /// boundary: the planner cannot list a method as runnable that then
+    /// fails, nor leave out one that would have run.
+    #[test]
+    fn runs_on_agrees_with_spl_match_around_every_length_boundary() {
+        let exe = std::env::current_exe().unwrap();
+        // target/<profile>/deps/<test> → target/<profile>/spl-match
+        let bin = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
+        assert!(
+            bin.join("spl-match").is_file(),
+            "{} has no spl-match: build the workspace first (make build)",
+            bin.display()
+        );
+        let tmp = tempfile::tempdir().unwrap();
+        let cache = StageCache::new(bin, tmp.path().join("cache"));
+        let descriptors = |n: usize, seed: usize| {
+            let path = tmp.path().join(format!("d{n}-{seed}.npy"));
+            let a = ndarray::Array2::from_shape_fn((n, 8), |(t, k)| {
+                // Non-zero rows that differ from frame to frame.
+                1.0 + ((t * 31 + k * 17 + seed * 7) % 23) as f32
+            });
+            spl_core::npy::write_f32(&path, &a).unwrap();
+            path
+        };
+        let mut checked = 0;
+        for tw in [4, 5, 10] {
+            for c in classical_on_cnn(tw) {
+                if c.on == MatchOn::Images || c.reads_positions {
+                    continue;
+                }
+                for (nr, nq) in [
+                    (2, 2),
+                    (3, 5),
+                    (6, 6),
+                    (7, 4),
+                    (9, 9),
+                    (10, 10),
+                    (11, 11),
+                    (12, 9),
+                    (16, 16),
+                    (17, 15),
+                ] {
+                    let (r, q) = (descriptors(nr, 0), descriptors(nq, 1));
+                    let out = tmp.path().join("out");
+                    let o = match_cmd(&cache, &c.args, (&r, &q), &out, "1")
+                        .unwrap()
+                        .output()
+                        .unwrap();
+                    let planned = c.args.runs_on(nr, nq);
+                    assert_eq!(
+                        o.status.success(),
+                        planned.is_ok(),
+                        "{} (TW {tw}) on {nr} reference and {nq} query frames: spl-match {}, the planner {planned:?}\n{}",
+                        c.label,
+                        if o.status.success() { "ran" } else { "failed" },
+                        String::from_utf8_lossy(&o.stderr)
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 200, "{checked}");
+    }
 }

@@ -53,8 +53,9 @@ pub struct Route {
 /// A side's images (natural order) and positions as a traversal.
 fn traversal(name: &str, side: &Side, lat_lon: bool) -> Result<Traversal> {
     // An empty folder is an error there, naming it.
-    let images = spl_core::images::list_images(&side.images)
-        .with_context(|| format!("--{name} {}", side.images.display()))?;
+    // The error names the folder.
+    let images =
+        spl_core::images::list_images(&side.images).with_context(|| format!("--{name}"))?;
     let ids = images
         .iter()
         .map(|p| spl_data::frames::file_name(p))
@@ -62,8 +63,8 @@ fn traversal(name: &str, side: &Side, lat_lon: bool) -> Result<Traversal> {
     let positions = match &side.positions {
         None => None,
         Some(p) => {
-            let data = spl_core::positions::read(p)
-                .with_context(|| format!("--{name}-positions {}", p.display()))?;
+            let data =
+                spl_core::positions::read(p).with_context(|| format!("--{name}-positions"))?;
             if data.nrows() != images.len() {
                 bail!(
                     "--{name}-positions {}: {} rows, but {} has {} images (one row per image, in natural order of the names)",
@@ -128,6 +129,21 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     }
     let reference = traversal("reference", &route.reference, route.lat_lon)?;
     let query = traversal("query", &route.query, route.lat_lon)?;
+    for (name, side, t) in [
+        ("reference", &route.reference, &reference),
+        ("query", &route.query, &query),
+    ] {
+        if t.len() < MIN_FRAMES {
+            bail!(
+                "--{name} {}: {} image(s); a route needs at least {MIN_FRAMES} on each side (no method matches a sequence of one)",
+                side.images.display(),
+                t.len()
+            );
+        }
+    }
+    if let RouteTruth::File { path, .. } = &route.truth {
+        check_truth_file(path, reference.len(), query.len())?;
+    }
     let projection = if route.lat_lon && with_positions {
         let all: Vec<&Positions> = [&reference, &query]
             .iter()
@@ -153,6 +169,15 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     ];
     let rin = prepare(cache, "route", "reference", reference, projection.as_ref())?;
     let qin = prepare(cache, "route", "query", query, projection.as_ref())?;
+    let same = (rin.images_sha == qin.images_sha).then(|| {
+        let warning = format!(
+            "the reference and the query are the same images ({} and {}): every method matches each image to itself, so the results say nothing about recognising a place under other conditions",
+            route.reference.images.display(),
+            route.query.images.display()
+        );
+        eprintln!("spl run: warning: {warning}");
+        warning
+    });
     let truth = match &route.truth {
         RouteTruth::Tolerance(_) => Truth::Frames,
         RouteTruth::Radius(m) => Truth::Metres(*m),
@@ -207,6 +232,16 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     ));
     p.plan.data.extend(lines.map(|l| format!("{l}.")));
     p.plan.data.push(format!("Ground truth: {truth_line}."));
+    p.plan
+        .data
+        .extend(same.map(|w| format!("**Warning:** {w}.")));
+    if nq < 2 * s.tw {
+        p.plan.data.push(format!(
+            "**A short route:** the query has {nq} images and TW is {}: a sequence method of that length scores only the query frames its sequence has reached (about the last {}), and every method is evaluated on the queries all of them scored, so few queries are judged; a smaller `--tw` judges more.",
+            s.tw,
+            (nq + 1).saturating_sub(s.tw).max(1)
+        ));
+    }
     let pair = PairSpec {
         id: "route".into(),
         reference: "reference".into(),
@@ -264,6 +299,36 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
 
 /// The frame tolerance of `spl run` when no ground truth is given.
 pub const DEFAULT_TOLERANCE: usize = 2;
+
+/// The fewest images a side of a route may have.
+pub const MIN_FRAMES: usize = 2;
+
+/// Reads a `--ground-truth` file as `spl-eval` will, at planning, and checks
+/// its indices against the two folders, so that a bad file stops the run
+/// before any extraction or training.
+fn check_truth_file(path: &Path, n_reference: usize, n_query: usize) -> Result<()> {
+    let flag = || format!("--ground-truth {}", path.display());
+    // The reader's errors name the file; it bounds the query indices by the
+    // query folder's images before it allocates for them.
+    let map = spl_eval::io::read_ground_truth_for(path, Some(n_query))
+        .with_context(|| format!("--ground-truth (the query folder has {n_query} images)"))?;
+    if let Some(r) = map
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|&r| r >= n_reference)
+        .max()
+    {
+        bail!(
+            "{}: reference {r} is listed, but the reference folder has {n_reference} images (0..{n_reference}; are the indices 1-based, or of another image list?)",
+            flag()
+        );
+    }
+    if map.iter().all(Vec::is_empty) {
+        bail!("{}: lists no correct reference for any query", flag());
+    }
+    Ok(())
+}
 
 /// The last component of a folder, for the experiment's title.
 fn folder_name(p: &Path) -> String {
