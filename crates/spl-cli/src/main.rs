@@ -87,10 +87,10 @@ struct Common {
     #[arg(long)]
     bin_dir: Option<PathBuf>,
     /// Parallel jobs (default: the number of cores; at least 1).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=256))]
     jobs: Option<u32>,
     /// Threads per job (libtorch / rayon; at least 1). One thread per job and one job per core is fastest on a busy machine.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
     threads_per_job: u32,
     /// Device for extraction, training and localisation.
     #[arg(long, value_enum, default_value_t = Device::Auto)]

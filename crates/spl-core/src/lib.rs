@@ -26,6 +26,7 @@ pub mod safetensors;
 pub mod scores;
 pub mod staging;
 pub mod text;
+pub mod threads;
 
 pub use atomic::{sha256_file, write_atomic};
 pub use error::{Error, Result};

@@ -109,13 +109,9 @@ pub fn check_threads(threads: Option<usize>) -> Result<(), String> {
 
 /// The `--threads` option of every binary that runs libtorch, as a clap
 /// value parser: a count of at least 1 (0 would make libtorch panic).
+/// At most [`spl_core::threads::MAX_THREADS`].
 pub fn parse_threads(s: &str) -> Result<usize, String> {
-    match s.parse::<usize>() {
-        Ok(0) => Err("must be at least 1 (leave --threads out for libtorch's choice)".into()),
-        Ok(n) if n > i32::MAX as usize => Err(format!("{n} threads is more than libtorch takes")),
-        Ok(n) => Ok(n),
-        Err(e) => Err(format!("not a thread count: {e}")),
-    }
+    spl_core::threads::parse(s)
 }
 
 /// Turns a [`DeviceChoice`] into a device. `Auto` never fails.

@@ -389,8 +389,8 @@ struct Common {
     /// Overwrite existing outputs.
     #[arg(long)]
     force: bool,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads (default: all cores; at most 256).
+    #[arg(long, value_parser = spl_core::threads::parse)]
     threads: Option<usize>,
     /// No progress bar.
     #[arg(long)]
