@@ -331,6 +331,31 @@ fn check_matrix_input(m: &Validated, kind: MatrixKind) -> spl_core::Result<()> {
     }
 }
 
+/// An infinity in a precomputed matrix means "impossible": −∞ in a
+/// similarity matrix, +∞ in a difference matrix. The other sign is no
+/// score (it would outrank every real one, and silently move matches), so
+/// it is refused naming its cell.
+fn check_infinities(d: &Array2<f32>, kind: MatrixKind) -> spl_core::Result<()> {
+    let (bad, meaning) = match kind {
+        MatrixKind::Similarity => (
+            f32::INFINITY,
+            "in a similarity matrix only -inf (an impossible pair) is allowed",
+        ),
+        MatrixKind::Difference => (
+            f32::NEG_INFINITY,
+            "in a difference matrix only +inf (an impossible pair) is allowed",
+        ),
+    };
+    match d.indexed_iter().find(|(_, &v)| v == bad) {
+        Some(((r, q), v)) => Err(crate::validate::param(
+            "matrix",
+            format!("{v} at row {r}, column {q}"),
+            meaning,
+        )),
+        None => Ok(()),
+    }
+}
+
 fn run_on_matrix(
     m: &Validated,
     d: &Array2<f32>,
@@ -338,6 +363,7 @@ fn run_on_matrix(
 ) -> spl_core::Result<MatchOutput> {
     check_matrix_input(m, kind)?;
     crate::validate::no_nan("matrix", d.view())?;
+    check_infinities(d, kind)?;
     let src: Box<dyn crate::DifferenceSource + '_> = match kind {
         MatrixKind::Difference => Box::new(Precomputed::difference(d.view())),
         MatrixKind::Similarity => Box::new(Precomputed::similarity(d.view())),
@@ -520,5 +546,36 @@ fn confidence_meaning(m: &Validated) -> &'static str {
             "posterior probability within ±confidence_radius places of the best match (0…1)"
         }
         _ => "the best score of the query's column",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A +inf similarity (or −inf difference) moved SeqSLAM's matches
+    /// silently (issue 29's second battery); the impossible sign stays allowed.
+    #[test]
+    fn an_infinity_of_the_wrong_sign_is_refused_naming_its_cell() {
+        let mut d = Array2::<f32>::from_elem((4, 5), 0.5);
+        assert!(check_infinities(&d, MatrixKind::Similarity).is_ok());
+        d[[3, 2]] = f32::NEG_INFINITY;
+        assert!(check_infinities(&d, MatrixKind::Similarity).is_ok());
+        let e = check_infinities(&d, MatrixKind::Difference)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("-inf at row 3, column 2") && e.contains("difference matrix"),
+            "{e}"
+        );
+        d[[3, 2]] = f32::INFINITY;
+        assert!(check_infinities(&d, MatrixKind::Difference).is_ok());
+        let e = check_infinities(&d, MatrixKind::Similarity)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("inf at row 3, column 2") && e.contains("similarity matrix"),
+            "{e}"
+        );
     }
 }
