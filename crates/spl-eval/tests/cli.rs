@@ -709,3 +709,34 @@ fn ground_truth_files_with_several_references_per_query() {
         stderr(&o)
     );
 }
+
+/// Issue 29 (a second battery): a ground truth that lists no correct
+/// reference at all — a header-only CSV, an empty VPR-Bench table — is an
+/// error naming the file, not "no query has a true match".
+#[test]
+fn a_ground_truth_listing_nothing_is_an_error_naming_the_file() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    std::fs::write(d.path().join("header-only.csv"), "query,reference\n").unwrap();
+    let o = run(
+        &[
+            "evaluate",
+            "--method",
+            "P=perfect",
+            "--ground-truth",
+            "header-only.csv",
+            "--out",
+            "o",
+            "--no-figures",
+        ],
+        d.path(),
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o)
+            .contains("--ground-truth header-only.csv: lists no correct reference for any query"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.path().join("o").exists());
+}

@@ -462,6 +462,12 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
                         .unwrap_or(n_query);
                     let mut map = io::read_ground_truth_for(p, Some(n_frames))
                         .with_context(|| format!("--ground-truth {}", p.display()))?;
+                    if map.iter().all(Vec::is_empty) {
+                        bail!(
+                            "--ground-truth {}: lists no correct reference for any query, so nothing can be judged",
+                            p.display()
+                        );
+                    }
                     if let Some(q) = (n_frames..map.len()).find(|&q| !map[q].is_empty()) {
                         bail!(
                             "--ground-truth {}: query {q} is listed, but the query has {n_frames} frames (0..{n_frames})",
