@@ -54,6 +54,12 @@
 //!   reads only the change `Δp = p_t − p_{t−1}`: each move `i → i + d` of its
 //!   speed kernel is weighted by `(1 − ε)·N(Δp; x_{i+d} − x_i, σ_o² I) + ε·u`,
 //!   `σ_o` from [`FusionParams::odometry_steps`] (default 0.1, ½, 2 steps).
+//!   A move past the last place leaves the reference, which says nothing of
+//!   where the vehicle then is: it is weighted by `ε·u` alone. (With no
+//!   displacement there, the last place was the one place where every
+//!   speed explained a query that stands still; odometry models piled their
+//!   belief there and took the bank, and after a dozen still frames every
+//!   query went to the last place with confidence 1.)
 //!   Every model reads each position as a density of `p_t` given the past, so
 //!   the two kinds compare by their evidence. No value is ever read from how
 //!   a test input was perturbed.
@@ -539,9 +545,10 @@ struct Positions {
     /// Noise scales of the odometry models.
     odometry: Vec<f64>,
     extent: f64,
-    /// `moves[d][i] = x_{min(i+d, N−1)} − x_i`, for every move `d` of the
-    /// speed kernels (filled by [`FusionFilter::new`]).
-    moves: Vec<Vec<[f64; 2]>>,
+    /// `moves[d][i] = x_{i+d} − x_i`, for every move `d` of the speed
+    /// kernels; `None` where `i + d` is past the last place (the move leaves
+    /// the reference). Filled by [`FusionFilter::new`].
+    moves: Vec<Vec<Option<[f64; 2]>>>,
 }
 
 impl Positions {
@@ -707,12 +714,24 @@ impl FusionFilter {
         let width = kernels.iter().flatten().map(|e| e.0).max().unwrap_or(0) + 1;
         let mut positions = positions;
         if let Some(ps) = positions.as_mut() {
+            // A move past the last place leaves the reference: where the
+            // vehicle then is, the reference does not say, so such a move
+            // explains any change of position only as well as an outlier
+            // does (`None`: the density `ε·u`). Were its displacement that
+            // of the last place (none), the last place would be the one
+            // place where every speed explains a standing vehicle; were it
+            // the route's last step continued, the one place where a moving
+            // vehicle's belief gathers from every place behind it. Either
+            // way an odometry model piled its belief there and took the
+            // bank (a query that stands still; a biased one that moves).
             ps.moves = (0..width)
                 .map(|d| {
                     (0..n)
                         .map(|i| {
-                            let j = (i + d).min(n - 1);
-                            [ps.xy[[j, 0]] - ps.xy[[i, 0]], ps.xy[[j, 1]] - ps.xy[[i, 1]]]
+                            (i + d < n).then(|| {
+                                let j = i + d;
+                                [ps.xy[[j, 0]] - ps.xy[[i, 0]], ps.xy[[j, 1]] - ps.xy[[i, 1]]]
+                            })
                         })
                         .collect()
                 })
@@ -1011,8 +1030,9 @@ impl FusionFilter {
     /// For each odometry noise scale: `g(i, d)` (move-major `[(D + 1) × N]`,
     /// `D` the longest step of any speed kernel, one row per row of
     /// `Positions::moves`), the density of this frame's
-    /// move `Δp` given a move from place `i` to place `min(i + d, N − 1)`,
-    /// `(1 − ε)·N(Δp; x_{i+d} − x_i, σ_o² I) + ε·u`, divided by its largest
+    /// move `Δp` given a move from place `i` to place `i + d`,
+    /// `(1 − ε)·N(Δp; x_{i+d} − x_i, σ_o² I) + ε·u` (`ε·u` alone for a move
+    /// past the last place, which leaves the reference), divided by its largest
     /// possible value; with the log of that divisor. Without a move (the first
     /// frame, or a frame without a position) every move gets the uniform
     /// density `u`: `None`, with `ln u` as the divisor.
@@ -1033,8 +1053,13 @@ impl FusionFilter {
                 let mut g = vec![0f32; n * width];
                 for (row, moves) in g.chunks_mut(n).zip(&ps.moves) {
                     for (o, m) in row.iter_mut().zip(moves) {
-                        let (ex, ey) = (m[0] - dp[0], m[1] - dp[1]);
-                        *o = gauss.at(ex * ex + ey * ey);
+                        *o = match m {
+                            Some(m) => {
+                                let (ex, ey) = (m[0] - dp[0], m[1] - dp[1]);
+                                gauss.at(ex * ex + ey * ey)
+                            }
+                            None => gauss.floor as f32,
+                        };
                     }
                 }
                 (Some(g), gauss.ln_top)
@@ -1471,6 +1496,60 @@ mod tests {
                     table += &format!("{road} {dir} {b:+}: {r:.3}\n");
                     if r < 0.9 {
                         failed.push(format!("{road} {dir} {b:+}"));
+                    }
+                }
+            }
+        }
+        eprintln!("{table}");
+        assert!(failed.is_empty(), "R@1 ±2 below 0.9: {failed:?}\n{table}");
+    }
+
+    /// A query that stands still at place `at` for `frames` frames: its
+    /// position that of the place plus a small offset, its descriptor (with
+    /// vision) the place's with a little noise, the same every frame. Share
+    /// of its frames matched within ±2 places of `at`.
+    fn stationary_recall(rp: &Array2<f64>, at: usize, frames: usize, vision: bool) -> f64 {
+        let n = rp.nrows();
+        let (r, noisy) = route(n, 8, 0.5);
+        let q = Array2::from_shape_fn((frames, 8), |(_, k)| noisy[[at, k]]);
+        let qp = Array2::from_shape_fn((frames, 2), |(_, a)| rp[[at, a]] + 0.05);
+        let out = FusionParams::new()
+            .vision(vision)
+            .check()
+            .unwrap()
+            .with_positions(rp.clone(), qp)
+            .unwrap()
+            .match_traversals(r.view(), q.view())
+            .unwrap();
+        let best = &out.matches.best;
+        let hits = best
+            .iter()
+            .filter(|m| m.is_some_and(|m| m.reference.abs_diff(at) <= 2))
+            .count();
+        hits as f64 / best.len() as f64
+    }
+
+    /// A query that stands still must stay at its place: the absolute
+    /// models say so every frame. Moves past the last place used to have no
+    /// displacement, so the last place was the one place where an odometry
+    /// model of any speed explained a standing vehicle: those models piled
+    /// their belief there, explained the still positions better than any
+    /// model that stays put (which pays for the chance of moving), took the
+    /// bank, and after a dozen frames every query went to the last place
+    /// with confidence 1. Straight and winding roads, standing at the start,
+    /// in the middle and near the end, positions only and with descriptors
+    /// that stand still too: R@1 within ±2 places at least 0.9.
+    #[test]
+    fn a_query_that_stands_still_stays_at_its_place() {
+        let mut failed = Vec::new();
+        let mut table = String::new();
+        for (road, rp) in [("straight", line(200)), ("winding", winding(200))] {
+            for at in [5, 100, 190] {
+                for vision in [false, true] {
+                    let r = stationary_recall(&rp, at, 80, vision);
+                    table += &format!("{road} at {at} vision {vision}: {r:.3}\n");
+                    if r < 0.9 {
+                        failed.push(format!("{road} at {at} vision {vision}"));
                     }
                 }
             }
