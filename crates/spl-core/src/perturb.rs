@@ -424,7 +424,20 @@ impl Perturbation {
             self.speed_variation,
             self.speed_period,
             &mut speed_rng,
-        )?;
+        )
+        // `speed_frames` names its own argument; here it is the speed.
+        .map_err(|e| match e {
+            Error::Param {
+                name,
+                value,
+                reason,
+            } if name == "ratio" => Error::Param {
+                name: "speed".into(),
+                value,
+                reason,
+            },
+            e => e,
+        })?;
         let descriptors = descriptors.select(Axis(0), &frames);
         let true_positions = positions.select(Axis(0), &frames);
         let mut out = true_positions.clone();
@@ -799,6 +812,22 @@ mod tests {
         .unwrap();
         assert_eq!(clean.frames, out.frames);
         assert_eq!(clean.positions, clean.true_positions);
+    }
+
+    /// Issue 29's second battery: `spl-perturb --speed 1e-9` was refused
+    /// naming `--ratio`, which it does not have.
+    #[test]
+    fn a_speed_too_slow_to_resample_is_named_as_the_speed() {
+        let (d, p) = route(40);
+        let pert = Perturbation {
+            speed: 1e-9,
+            ..Default::default()
+        };
+        let e = pert.apply(d.view(), p.view()).unwrap_err().to_string();
+        assert!(
+            e.contains("speed = 0.000000001") && !e.contains("ratio"),
+            "{e}"
+        );
     }
 
     #[test]
