@@ -740,3 +740,47 @@ fn a_ground_truth_listing_nothing_is_an_error_naming_the_file() {
     );
     assert!(!d.path().join("o").exists());
 }
+
+/// Issue 29 (a second battery): a positions file one row short was blamed
+/// on a method ("query 29 is matched to reference 29, but there are only 29
+/// reference places"); the file is named instead.
+#[test]
+fn a_positions_file_too_short_for_the_methods_is_named() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    let pos = |n: usize| -> String { (0..n).map(|i| format!("{},0\n", i as f64 * 5.0)).collect() };
+    std::fs::write(d.path().join("pos.csv"), pos(30)).unwrap();
+    std::fs::write(d.path().join("short.csv"), pos(29)).unwrap();
+    for (reference, query, flag) in [
+        (
+            "short.csv",
+            "pos.csv",
+            "--ref-positions short.csv: 29 rows, but the methods' reference has 30 frames",
+        ),
+        (
+            "pos.csv",
+            "short.csv",
+            "--query-positions short.csv: 29 rows, but the methods' query has 30 frames",
+        ),
+    ] {
+        let o = run(
+            &[
+                "evaluate",
+                "--method",
+                "SPL=perfect",
+                "--ref-positions",
+                reference,
+                "--query-positions",
+                query,
+                "--metres",
+                "20",
+                "--out",
+                "o",
+                "--no-figures",
+            ],
+            d.path(),
+        );
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains(flag), "{}", stderr(&o));
+    }
+}

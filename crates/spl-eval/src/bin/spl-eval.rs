@@ -416,15 +416,43 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
             } else {
                 Coordinates::PlanarMetres
             };
-            GroundTruth::positions_of_rows(
-                spl_core::positions::read(rp)
-                    .with_context(|| format!("reading {}", rp.display()))?,
-                spl_core::positions::read(qp)
-                    .with_context(|| format!("reading {}", qp.display()))?,
-                m,
-                coords,
-                frames.clone(),
-            )?
+            let rpos = spl_core::positions::read(rp)
+                .with_context(|| format!("reading {}", rp.display()))?;
+            let qpos = spl_core::positions::read(qp)
+                .with_context(|| format!("reading {}", qp.display()))?;
+            // One row per original frame: as many as the methods' frames need,
+            // named here rather than as a method's match out of range.
+            let frames_needed = |rows: &Option<Vec<usize>>, n: Option<usize>| {
+                rows.as_ref().and_then(|f| f.last().map(|l| l + 1)).or(n)
+            };
+            let n_ref = methods
+                .iter()
+                .find_map(|m| m.scores.as_ref().map(|s| s.n_reference()));
+            for (flag, path, pos, need, side) in [
+                (
+                    "--ref-positions",
+                    rp,
+                    &rpos,
+                    frames_needed(&frames.reference, n_ref),
+                    "reference",
+                ),
+                (
+                    "--query-positions",
+                    qp,
+                    &qpos,
+                    frames_needed(&frames.query, Some(n_query)),
+                    "query",
+                ),
+            ] {
+                if let Some(n) = need.filter(|&n| pos.nrows() < n) {
+                    bail!(
+                        "{flag} {}: {} rows, but the methods' {side} has {n} frames (one row per frame)",
+                        path.display(),
+                        pos.nrows()
+                    );
+                }
+            }
+            GroundTruth::positions_of_rows(rpos, qpos, m, coords, frames.clone())?
         }
         _ => {
             let from_scores = methods
