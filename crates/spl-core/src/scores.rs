@@ -139,7 +139,10 @@ impl Matches {
             line,
             reason,
         };
-        let mut lines = text.lines().enumerate();
+        // The line rules of every reader of outside text (`crate::text`): a
+        // byte-order mark dropped, `\r\n` or a lone `\r` one line end.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut lines = crate::text::lines(text).into_iter().enumerate();
         match lines.next() {
             Some((_, h)) if h.trim() == "query,reference,score" => {}
             Some((_, h)) => {
@@ -232,6 +235,28 @@ mod tests {
         let p = dir.path().join("gap.csv");
         std::fs::write(&p, "query,reference,score\n0,1,0.5\n2,3,0.1\n").unwrap();
         let err = Matches::read_csv(&p).unwrap_err().to_string();
+        assert!(
+            err.contains("line 3") && err.contains("out of order"),
+            "{err}"
+        );
+    }
+
+    /// A matches file saved by an editor (a byte-order mark, CRLF or lone CR
+    /// line ends) reads as the plain one, and errors name the line an editor
+    /// shows (issue 29).
+    #[test]
+    fn csv_with_a_bom_and_other_line_ends_reads_and_names_lines_as_an_editor() {
+        let path = Path::new("m.csv");
+        let plain = Matches::parse_csv(path, "query,reference,score\n0,1,0.5\n1,,\n").unwrap();
+        for text in [
+            "\u{feff}query,reference,score\r\n0,1,0.5\r\n1,,\r\n",
+            "query,reference,score\r0,1,0.5\r1,,\r",
+        ] {
+            assert_eq!(Matches::parse_csv(path, text).unwrap(), plain, "{text:?}");
+        }
+        let err = Matches::parse_csv(path, "query,reference,score\r\n0,1,0.5\r\n2,3,0.1\r\n")
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("line 3") && err.contains("out of order"),
             "{err}"
