@@ -141,7 +141,15 @@ impl<'a> Machine<'a> {
                     }
                 }
                 0x95 => {
-                    self.le(8)?; // FRAME: a length hint
+                    // FRAME: the next n bytes are one frame; as Python's
+                    // unpickler, a frame longer than the data left is refused.
+                    let n = self.le(8)?;
+                    let left = (self.data.len() - self.pos) as u64;
+                    if n > left {
+                        return Err(format!(
+                            "truncated pickle: FRAME at byte {at} declares {n} bytes, but {left} remain"
+                        ));
+                    }
                 }
                 b'.' => {
                     let root = self.pop()?;
@@ -1218,6 +1226,21 @@ mod tests {
             let e = hostile(p);
             assert!(e.contains("past a mark"), "{p:?}: {e}");
         }
+    }
+
+    /// Issue 29's second battery: a FRAME declaring 2^64 − 1 bytes was
+    /// taken as a hint and the file read as an empty table.
+    #[test]
+    fn a_frame_longer_than_the_file_is_an_error() {
+        let e = hostile(b"\x80\x04\x95\xff\xff\xff\xff\xff\xff\xff\xff](].");
+        assert!(
+            e.contains("FRAME at byte 2 declares 18446744073709551615 bytes"),
+            "{e}"
+        );
+        // A frame that fits is read as before.
+        let p = b"\x80\x04\x95\x0b\x00\x00\x00\x00\x00\x00\x00](](K\x03]K\x01aeae.";
+        let got = parse_vpr_bench(Path::new("gt.npy"), &npy_of(p), Some(200)).unwrap();
+        assert_eq!(got, vec![vec![], vec![], vec![], vec![1]]);
     }
 
     /// A query index of 10^15 allocated a table of 10^15 entries.
