@@ -66,6 +66,11 @@ def main(out):
     files["protocol2.npy"] = files["numpy_values.npy"]
     save_with_protocol(os.path.join(out, "protocol2.npy"), files["protocol2.npy"], 2)
 
+    # Protocol 5 (pickle.dump(..., protocol=5)): numpy arrays inside pickle as
+    # numpy._core.numeric._frombuffer(bytearray, dtype, shape, order).
+    files["protocol5.npy"] = files["numpy_values.npy"]
+    save_with_protocol(os.path.join(out, "protocol5.npy"), files["protocol5.npy"], 5)
+
     # The same table in Fortran order, and as a 1-D array of [query, references] lists.
     files["fortran.npy"] = np.asfortranarray(object_table(vpr_rows(7)))
     np.save(os.path.join(out, "fortran.npy"), files["fortran.npy"], allow_pickle=True)

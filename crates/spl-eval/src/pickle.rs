@@ -418,6 +418,11 @@ fn is_numpy_multiarray(m: &str) -> bool {
     matches!(m, "numpy.core.multiarray" | "numpy._core.multiarray")
 }
 
+/// numpy's `numeric` module under numpy 1's and numpy 2's names.
+fn is_numpy_numeric(m: &str) -> bool {
+    matches!(m, "numpy.core.numeric" | "numpy._core.numeric")
+}
+
 /// How deep values may nest: VPR-Bench's files nest 4 deep (table, row,
 /// list of references, array), numpy's arrays at most 64 dimensions.
 const MAX_DEPTH: usize = 100;
@@ -602,6 +607,34 @@ impl<'a> Reader<'a> {
                         let s = state.ok_or("a numpy array without its state")?;
                         self.enter(i, depth, || self.array(s, depth + 1))
                     }
+                    // Protocol 5: `_frombuffer(buffer, dtype, shape, order)`.
+                    (m, "_frombuffer") if is_numpy_numeric(m) => {
+                        let a = self.items(*args).ok_or("_frombuffer without arguments")?;
+                        let [buf, dt, shape, order] = a else {
+                            return Err(format!("_frombuffer of {} arguments (need 4)", a.len()));
+                        };
+                        self.enter(i, depth, || {
+                            let (shape, count) = self.shape(*shape)?;
+                            let fortran = match self.text(*order).as_deref() {
+                                Some("C") => false,
+                                Some("F") => true,
+                                other => return Err(format!("_frombuffer of order {other:?}")),
+                            };
+                            let descr = self.dtype(*dt)?;
+                            if descr[1..].starts_with('O') {
+                                return Err("_frombuffer of an object dtype".into());
+                            }
+                            let flat = decode(&descr, &self.bytes(*buf, depth + 1)?)?;
+                            self.spend(flat.len())?;
+                            if flat.len() != count {
+                                return Err(format!(
+                                    "array of shape {shape:?} holds {} elements",
+                                    flat.len()
+                                ));
+                            }
+                            Ok(nest(flat, &shape, fortran))
+                        })
+                    }
                     (m, "scalar") if is_numpy_multiarray(m) => {
                         let a = self.items(*args).ok_or("numpy scalar without arguments")?;
                         let (&dt, &raw) = (
@@ -650,17 +683,11 @@ impl<'a> Reader<'a> {
         }
     }
 
-    /// An array's `__setstate__` tuple `(version, shape, dtype, fortran,
-    /// data)` as nested sequences along its first axis.
-    fn array(&self, state: usize, depth: usize) -> std::result::Result<Plain, String> {
-        let s = self
-            .items(state)
-            .ok_or("a numpy array state that is not a tuple")?;
-        let [_, shape, dtype, fortran, data] = s else {
-            return Err(format!("a numpy array state of {} items (need 5)", s.len()));
-        };
+    /// An array's shape tuple, and how many elements it holds; the
+    /// sequences `nest` will make are counted against the budget first.
+    fn shape(&self, shape: usize) -> std::result::Result<(Vec<usize>, usize), String> {
         let shape = self
-            .items(*shape)
+            .items(shape)
             .ok_or("a numpy array shape that is not a tuple")?;
         if shape.len() > MAX_RANK {
             return Err(format!(
@@ -687,8 +714,20 @@ impl<'a> Reader<'a> {
                 .checked_mul(d)
                 .ok_or_else(|| format!("an array of shape {shape:?}, whose size overflows"))?;
         }
-        let count = prefix;
         self.spend(sequences)?;
+        Ok((shape, prefix))
+    }
+
+    /// An array's `__setstate__` tuple `(version, shape, dtype, fortran,
+    /// data)` as nested sequences along its first axis.
+    fn array(&self, state: usize, depth: usize) -> std::result::Result<Plain, String> {
+        let s = self
+            .items(state)
+            .ok_or("a numpy array state that is not a tuple")?;
+        let [_, shape, dtype, fortran, data] = s else {
+            return Err(format!("a numpy array state of {} items (need 5)", s.len()));
+        };
+        let (shape, count) = self.shape(*shape)?;
         let fortran = self.int(*fortran)? != 0;
         let descr = self.dtype(*dtype)?;
         // `|O` or `|O8`: a list of Python objects; anything else raw numbers.
@@ -983,7 +1022,7 @@ mod tests {
         let text = std::fs::read_to_string(fixtures().join("expected.json")).unwrap();
         let expected: serde_json::Value = serde_json::from_str(&text).unwrap();
         let files = expected["files"].as_object().unwrap();
-        assert_eq!(files.len(), 5);
+        assert_eq!(files.len(), 6);
         for (name, want) in files {
             let want: Vec<Vec<usize>> = serde_json::from_value(want.clone()).unwrap();
             let got = read_vpr_bench(&fixtures().join(name), None).unwrap();
