@@ -496,12 +496,7 @@ fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
                             p.display()
                         );
                     }
-                    if let Some(q) = (n_frames..map.len()).find(|&q| !map[q].is_empty()) {
-                        bail!(
-                            "--ground-truth {}: query {q} is listed, but the query has {n_frames} frames (0..{n_frames})",
-                            p.display()
-                        );
-                    }
+                    // The reader refused any query index of n_frames or more.
                     let worst = map.iter().flatten().max().copied();
                     let last_ref = frames
                         .reference
