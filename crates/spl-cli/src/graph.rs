@@ -90,6 +90,18 @@ pub enum Action {
     TimingSynthetic { frames: usize, dim: usize },
 }
 
+impl Action {
+    /// What an in-process stage does, in a few words (for `--dry-run`).
+    pub fn what(&self) -> &'static str {
+        match self {
+            Action::Pixels { .. } => "pixel descriptors",
+            Action::Timing(_) => "Table VI timing on a real pair",
+            Action::TimingSynthetic { .. } => "Table VI timing on a synthetic route",
+            _ => "one tool",
+        }
+    }
+}
+
 /// The inputs of a Table VI timing on a real pair.
 #[derive(Clone, Debug)]
 pub struct TimingInputs {

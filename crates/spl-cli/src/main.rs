@@ -105,6 +105,9 @@ struct Common {
     /// Print the plan (stages, cached or not, skipped experiments) and stop.
     #[arg(long)]
     dry_run: bool,
+    /// With --dry-run: under each stage, what its key was computed from and the command it runs.
+    #[arg(long, requires = "dry_run")]
+    show_commands: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -428,6 +431,23 @@ fn reproduce(mut a: ReproduceArgs, options: serde_json::Value) -> Result<()> {
     execute(&cache, &s, &plan, c, record, spl_cli::run_report::write)
 }
 
+/// A command as one line, each word quoted where a shell would need it.
+fn shell_words(c: &std::process::Command) -> String {
+    let quote = |w: &std::ffi::OsStr| {
+        let w = w.to_string_lossy();
+        let plain = |ch: char| ch.is_ascii_alphanumeric() || "-_./=:,+@%".contains(ch);
+        if !w.is_empty() && w.chars().all(plain) {
+            w.into_owned()
+        } else {
+            format!("'{}'", w.replace('\'', "'\\''"))
+        }
+    };
+    std::iter::once(quote(c.get_program()))
+        .chain(c.get_args().map(quote))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Prints the plan (`--dry-run`), or runs it and writes the report and the
 /// run record: what both commands do once planned.
 fn execute(
@@ -466,6 +486,13 @@ fn execute(
                     "to run"
                 }
             )?;
+            if c.show_commands {
+                writeln!(o, "      key of: {}", p.stage.fingerprint)?;
+                match spl_cli::run::command(cache, s, &p.action, &p.stage.dir)? {
+                    Some(cmd) => writeln!(o, "      $ {}", shell_words(&cmd))?,
+                    None => writeln!(o, "      (in-process: {})", p.action.what())?,
+                }
+            }
         }
         for e in &plan.experiments {
             writeln!(

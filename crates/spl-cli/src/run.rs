@@ -4,123 +4,95 @@ use crate::graph::{Action, Phase, Planned};
 use crate::plan::Plan;
 use crate::settings::Settings;
 use crate::stage::{run_logged, run_pool, StageCache};
-use crate::tools::{localize_cmd, match_cmd};
+use crate::tools::{eval_cmd, extract_cmd, localize_cmd, match_cmd, perturb_cmd, train_cmd, Torch};
 use anyhow::{Context, Result};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-/// Runs one planned stage (unless cached).
-pub fn run_one(cache: &StageCache, s: &Settings, p: &Planned) -> Result<()> {
+/// The command of a stage that runs one tool, for the stage folder `dir`;
+/// `None` for the stages that run in-process (pixel descriptors, timing).
+pub fn command(
+    cache: &StageCache,
+    s: &Settings,
+    action: &Action,
+    dir: &Path,
+) -> Result<Option<Command>> {
     let threads = s.threads_per_job.to_string();
-    cache.run_stage(&p.stage, |dir| match &p.action {
-        Action::Extract { images, bayer } => {
-            // Absolute: spl-extract reads a relative entry against the list's
-            // own folder (the stage's), not the folder this run started in.
-            let list = dir.join("images.txt");
-            let mut text = String::new();
-            for p in images {
-                let abs = std::path::absolute(p)
-                    .with_context(|| format!("making {} absolute", p.display()))?;
-                text.push_str(&format!("{}\n", abs.display()));
-            }
-            spl_core::write_atomic(&list, |w| w.write_all(text.as_bytes()))?;
-            let out = dir.join("descriptors.npy");
-            let mut c = Command::new(cache.tool("spl-extract")?);
-            c.arg("--weights")
-                .arg(&s.weights)
-                .arg("--list")
-                .arg(&list)
-                .arg("--out")
-                .arg(&out)
-                .args(["--precision", &s.precision, "--device", &s.device])
-                .args(["--threads", &threads, "--quiet"]);
-            if let Some(b) = bayer {
-                c.args(["--bayer", b]);
-            }
-            if out.exists() {
-                c.arg("--force");
-            }
-            run_logged(&mut c, &dir.join("log.txt"))
-        }
-        Action::Pixels { lists } => {
-            for (images, file) in lists {
-                crate::pixels::write(images, &dir.join(file))?;
-            }
-            Ok(())
-        }
+    let on = Torch {
+        weights: &s.weights,
+        precision: &s.precision,
+        device: &s.device,
+    };
+    let c = match action {
+        Action::Extract { bayer, .. } => extract_cmd(cache, &on, *bayer, dir, &threads)?,
         Action::Train {
             descriptors,
             positions,
             args,
         } => {
-            let out = dir.join("run");
-            let mut c = Command::new(cache.tool("spl-train")?);
-            c.arg("--reference").arg(descriptors);
-            if let Some(p) = positions {
-                c.arg("--positions").arg(p);
-            }
-            c.arg("--out")
-                .arg(&out)
-                .args(args.to_args())
-                .args(["--device", &s.device, "--threads", &threads, "--quiet"])
-                // Checkpoints often enough that an interrupted run loses little.
-                .args(["--checkpoint-every", "10"]);
-            // An interrupted training resumes from its last checkpoint.
-            if out.join("checkpoint").is_dir() {
-                c.arg("--resume");
-            } else if out.exists() {
-                c.arg("--force");
-            }
-            run_logged(&mut c, &dir.join("log.txt"))
+            let inputs = (descriptors.as_path(), positions.as_deref());
+            train_cmd(cache, &on, inputs, args, dir, &threads)?
         }
         Action::Perturb {
             descriptors,
             positions,
             args,
-        } => {
-            let mut c = Command::new(cache.tool("spl-perturb")?);
-            c.arg("--descriptors")
-                .arg(descriptors)
-                .arg("--positions")
-                .arg(positions)
-                .arg("--out")
-                .arg(dir)
-                .args(args)
-                .arg("--force");
-            run_logged(&mut c, &dir.join("log.txt"))
-        }
+        } => perturb_cmd(cache, (descriptors, positions), args, dir)?,
         Action::Localize {
             model,
             query,
             positions,
         } => {
             let inputs = (model.as_path(), query.as_path(), positions.as_deref());
-            let mut c = localize_cmd(cache, inputs, dir, &s.device, &threads)?;
-            run_logged(&mut c, &dir.join("log.txt"))
+            localize_cmd(cache, inputs, dir, &s.device, &threads)?
         }
         Action::Match {
             args,
             reference,
             query,
-        } => {
-            let mut c = match_cmd(cache, args, (reference, query), dir, &threads)?;
-            run_logged(&mut c, &dir.join("log.txt"))
+        } => match_cmd(cache, args, (reference, query), dir, &threads)?,
+        Action::Evaluate { methods, args } => eval_cmd(cache, methods, args, dir)?,
+        Action::Pixels { .. } | Action::Timing(_) | Action::TimingSynthetic { .. } => {
+            return Ok(None)
         }
-        Action::Evaluate { methods, args } => {
-            let mut c = Command::new(cache.tool("spl-eval")?);
-            c.arg("evaluate");
-            for (label, d) in methods {
-                c.arg("--method").arg(format!("{label}={}", d.display()));
+    };
+    Ok(Some(c))
+}
+
+/// Runs one planned stage (unless cached).
+pub fn run_one(cache: &StageCache, s: &Settings, p: &Planned) -> Result<()> {
+    cache.run_stage(&p.stage, |dir| {
+        match &p.action {
+            Action::Extract { images, .. } => {
+                // Absolute: spl-extract reads a relative entry against the list's
+                // own folder (the stage's), not the folder this run started in.
+                let mut text = String::new();
+                for p in images {
+                    let abs = std::path::absolute(p)
+                        .with_context(|| format!("making {} absolute", p.display()))?;
+                    text.push_str(&format!("{}\n", abs.display()));
+                }
+                let list = dir.join("images.txt");
+                spl_core::write_atomic(&list, |w| w.write_all(text.as_bytes()))?;
             }
-            c.args(args.to_args()).arg("--out").arg(dir).arg("--force");
-            run_logged(&mut c, &dir.join("log.txt"))
+            Action::Pixels { lists } => {
+                for (images, file) in lists {
+                    crate::pixels::write(images, &dir.join(file))?;
+                }
+                return Ok(());
+            }
+            Action::Timing(t) => return crate::timing::real(cache, s, dir, t),
+            Action::TimingSynthetic { frames, dim } => {
+                return crate::timing::synthetic(cache, s, dir, *frames, *dim)
+            }
+            _ => {}
         }
-        Action::Timing(t) => crate::timing::real(cache, s, dir, t),
-        Action::TimingSynthetic { frames, dim } => {
-            crate::timing::synthetic(cache, s, dir, *frames, *dim)
-        }
+        let mut c = command(cache, s, &p.action, dir)?.expect("a stage that runs a tool");
+        run_logged(&mut c, &dir.join("log.txt"))
     })
 }
+
 /// Runs every stage of the plan, phase by phase.
 pub fn run_plan(cache: &StageCache, s: &Settings, plan: &Plan) -> Result<()> {
     let mut phases: Vec<Phase> = plan.stages.iter().map(|p| p.phase).collect();

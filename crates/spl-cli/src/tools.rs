@@ -570,6 +570,109 @@ pub fn match_cmd(
     Ok(c)
 }
 
+/// Where the libtorch tools run: the encoder weights, the encoder
+/// precision and the device of the run's settings.
+pub struct Torch<'a> {
+    pub weights: &'a Path,
+    pub precision: &'a str,
+    pub device: &'a str,
+}
+
+/// `spl-extract` of the stage folder's `images.txt` with the run's weights,
+/// precision and device, into `dir/descriptors.npy` (`--force` over a
+/// partial file: spl-extract resumes what it can and checks the rest).
+pub fn extract_cmd(
+    cache: &StageCache,
+    on: &Torch,
+    bayer: Option<&str>,
+    dir: &Path,
+    threads: &str,
+) -> Result<Command> {
+    let out = dir.join("descriptors.npy");
+    let mut c = Command::new(cache.tool("spl-extract")?);
+    c.arg("--weights")
+        .arg(on.weights)
+        .arg("--list")
+        .arg(dir.join("images.txt"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--precision", on.precision, "--device", on.device])
+        .args(["--threads", threads, "--quiet"]);
+    if let Some(b) = bayer {
+        c.args(["--bayer", b]);
+    }
+    if out.exists() {
+        c.arg("--force");
+    }
+    Ok(c)
+}
+
+/// `spl-train` on a reference's descriptors (and positions, when it has
+/// them) into `dir/run`: resumed from its last checkpoint when a run was
+/// interrupted, started afresh over anything else in the way.
+pub fn train_cmd(
+    cache: &StageCache,
+    on: &Torch,
+    (descriptors, positions): (&Path, Option<&Path>),
+    args: &TrainArgs,
+    dir: &Path,
+    threads: &str,
+) -> Result<Command> {
+    let out = dir.join("run");
+    let mut c = Command::new(cache.tool("spl-train")?);
+    c.arg("--reference").arg(descriptors);
+    if let Some(p) = positions {
+        c.arg("--positions").arg(p);
+    }
+    c.arg("--out")
+        .arg(&out)
+        .args(args.to_args())
+        .args(["--device", on.device, "--threads", threads, "--quiet"])
+        // Checkpoints often enough that an interrupted run loses little.
+        .args(["--checkpoint-every", "10"]);
+    if out.join("checkpoint").is_dir() {
+        c.arg("--resume");
+    } else if out.exists() {
+        c.arg("--force");
+    }
+    Ok(c)
+}
+
+/// `spl-perturb` of a query's descriptors and positions into `dir`.
+pub fn perturb_cmd(
+    cache: &StageCache,
+    (descriptors, positions): (&Path, &Path),
+    args: &[String],
+    dir: &Path,
+) -> Result<Command> {
+    let mut c = Command::new(cache.tool("spl-perturb")?);
+    c.arg("--descriptors")
+        .arg(descriptors)
+        .arg("--positions")
+        .arg(positions)
+        .arg("--out")
+        .arg(dir)
+        .args(args)
+        .arg("--force");
+    Ok(c)
+}
+
+/// `spl-eval evaluate` of labelled method folders into `dir`.
+pub fn eval_cmd(
+    cache: &StageCache,
+    methods: &[(String, PathBuf)],
+    args: &EvalArgs,
+    dir: &Path,
+) -> Result<Command> {
+    let mut c = Command::new(cache.tool("spl-eval")?);
+    c.arg("evaluate");
+    for (label, d) in methods {
+        c.arg("--method").arg(format!("{label}={}", d.display()));
+    }
+    c.args(args.to_args()).arg("--out").arg(dir).arg("--force");
+    Ok(c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
