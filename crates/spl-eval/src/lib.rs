@@ -36,6 +36,7 @@ pub use queries::{QuerySelection, QuerySet};
 pub use recall::{
     auc_vs_tolerance, check_scores, recall_at_1_vs_tolerance, recall_at_k, SweepPoint,
 };
+mod markdown;
 pub mod paper;
 pub mod report;
 pub mod tables;
