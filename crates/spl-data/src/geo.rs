@@ -165,28 +165,6 @@ impl LocalProjection {
         LocalProjection { lat0, lon0, tm, y0 }
     }
 
-    /// A projection centred on the bounding box of every position given (in
-    /// degrees). `None` when there are none, or when a matrix is not in
-    /// degrees.
-    pub fn fit(all: &[&crate::Positions]) -> Option<Self> {
-        let (mut lat_min, mut lat_max) = (f64::INFINITY, f64::NEG_INFINITY);
-        let (mut lon_min, mut lon_max) = (f64::INFINITY, f64::NEG_INFINITY);
-        for p in all {
-            if p.unit != crate::PositionUnit::Degrees {
-                return None;
-            }
-            for r in p.data.rows() {
-                lat_min = lat_min.min(r[0]);
-                lat_max = lat_max.max(r[0]);
-                lon_min = lon_min.min(r[1]);
-                lon_max = lon_max.max(r[1]);
-            }
-        }
-        lat_min
-            .is_finite()
-            .then(|| LocalProjection::new((lat_min + lat_max) / 2.0, (lon_min + lon_max) / 2.0))
-    }
-
     /// (x, y) in metres of (lat, lon) in degrees.
     pub fn forward(&self, lat: f64, lon: f64) -> (f64, f64) {
         let (x, y) = self.tm.forward(lat, lon);

@@ -141,6 +141,32 @@ impl Positions {
     }
 }
 
+// Fitting a local frame to positions lives here, beside `Positions`, so that
+// `geo` stays plain geodesy that knows nothing of traversals.
+impl LocalProjection {
+    /// A projection centred on the bounding box of every position given (in
+    /// degrees). `None` when there are none, or when a matrix is not in
+    /// degrees.
+    pub fn fit(all: &[&Positions]) -> Option<Self> {
+        let (mut lat_min, mut lat_max) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut lon_min, mut lon_max) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in all {
+            if p.unit != PositionUnit::Degrees {
+                return None;
+            }
+            for r in p.data.rows() {
+                lat_min = lat_min.min(r[0]);
+                lat_max = lat_max.max(r[0]);
+                lon_min = lon_min.min(r[1]);
+                lon_max = lon_max.max(r[1]);
+            }
+        }
+        lat_min
+            .is_finite()
+            .then(|| LocalProjection::new((lat_min + lat_max) / 2.0, (lon_min + lon_max) / 2.0))
+    }
+}
+
 /// What kind of repair or notice a [`Repair`] records.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
