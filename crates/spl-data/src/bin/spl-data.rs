@@ -9,12 +9,12 @@
 //! ```
 
 use anyhow::{bail, Context, Result};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use spl_data::fetch::{self, FetchOptions, Manifest, Mode, Origin};
 use spl_data::nordland::{FrameSet, GpsAlignment};
 use spl_data::resolve::{self, Dataset, LoadOptions};
 use spl_data::{frames, LocalProjection, PositionUnit, Traversal};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// List, check, verify and fetch the datasets of the SPL paper.
 #[derive(Parser)]
@@ -52,34 +52,7 @@ enum Cmd {
     /// Every dataset, whether it is found (cache, then mirror) and its traversals.
     List,
     /// Load traversals and print frames, positions and every repair.
-    Check {
-        /// Dataset name (see `list`).
-        dataset: String,
-        /// Traversals (default: all of the dataset's).
-        traversals: Vec<String>,
-        /// Nordland frame set (full-frame `nordland` only).
-        #[arg(long, value_enum, default_value = "0.1fps-mirror")]
-        frame_set: FrameSetArg,
-        /// Nordland GPS alignment.
-        #[arg(long, value_enum, default_value = "row")]
-        align: AlignArg,
-        /// Nordland: read every season's positions from this season's log (the frames are
-        /// synchronised across seasons), e.g. `summer` with `--align time-of-day-interpolated`.
-        #[arg(long)]
-        gps_season: Option<String>,
-        /// With --align time-of-day(-interpolated): the frame number of GPS row 0.
-        #[arg(long, default_value_t = spl_data::nordland::SUMMER_FIRST_ROW_FRAME)]
-        first_row_frame: u32,
-        /// Nordland: DeepSeqSLAM's standardised positions instead of degrees.
-        #[arg(long)]
-        standardise: bool,
-        /// Also read every image's header and end marker (catches truncated files).
-        #[arg(long)]
-        headers: bool,
-        /// Print each repair in full (default: the first 10 per traversal).
-        #[arg(long)]
-        all_repairs: bool,
-    },
+    Check(CheckArgs),
     /// Verify a dataset folder against the recorded checksums.
     Verify {
         /// Dataset name.
@@ -89,25 +62,7 @@ enum Cmd {
         dir: Option<PathBuf>,
     },
     /// Verify and link/copy from the mirror into data/cache, or download.
-    Fetch {
-        /// Dataset name, or `all` for the three mirror datasets.
-        dataset: String,
-        /// Offline mirror (default: SPL_DATA_MIRROR, else ../shared/data).
-        #[arg(long)]
-        mirror: Option<PathBuf>,
-        /// Cache folder (default: SPL_DATA_CACHE, else <repo>/data/cache).
-        #[arg(long)]
-        cache: Option<PathBuf>,
-        /// Copy instead of linking.
-        #[arg(long)]
-        copy: bool,
-        /// Do not try the public sources.
-        #[arg(long)]
-        no_download: bool,
-        /// Replace a cache entry that fails verification.
-        #[arg(long)]
-        force: bool,
-    },
+    Fetch(FetchArgs),
     /// (Maintainers) print the checksum listing and tree digests of a folder.
     Checksums {
         /// Dataset name (for its tree folders).
@@ -116,6 +71,59 @@ enum Cmd {
         #[arg(long)]
         dir: PathBuf,
     },
+}
+
+// The flags of `check` (the subcommand's help text is its variant's doc).
+#[derive(Args)]
+struct CheckArgs {
+    /// Dataset name (see `list`).
+    dataset: String,
+    /// Traversals (default: all of the dataset's).
+    traversals: Vec<String>,
+    /// Nordland frame set (full-frame `nordland` only).
+    #[arg(long, value_enum, default_value = "0.1fps-mirror")]
+    frame_set: FrameSetArg,
+    /// Nordland GPS alignment.
+    #[arg(long, value_enum, default_value = "row")]
+    align: AlignArg,
+    /// Nordland: read every season's positions from this season's log (the frames are
+    /// synchronised across seasons), e.g. `summer` with `--align time-of-day-interpolated`.
+    #[arg(long)]
+    gps_season: Option<String>,
+    /// With --align time-of-day(-interpolated): the frame number of GPS row 0.
+    #[arg(long, default_value_t = spl_data::nordland::SUMMER_FIRST_ROW_FRAME)]
+    first_row_frame: u32,
+    /// Nordland: DeepSeqSLAM's standardised positions instead of degrees.
+    #[arg(long)]
+    standardise: bool,
+    /// Also read every image's header and end marker (catches truncated files).
+    #[arg(long)]
+    headers: bool,
+    /// Print each repair in full (default: the first 10 per traversal).
+    #[arg(long)]
+    all_repairs: bool,
+}
+
+// The flags of `fetch` (the subcommand's help text is its variant's doc).
+#[derive(Args)]
+struct FetchArgs {
+    /// Dataset name, or `all` for the three mirror datasets.
+    dataset: String,
+    /// Offline mirror (default: SPL_DATA_MIRROR, else ../shared/data).
+    #[arg(long)]
+    mirror: Option<PathBuf>,
+    /// Cache folder (default: SPL_DATA_CACHE, else <repo>/data/cache).
+    #[arg(long)]
+    cache: Option<PathBuf>,
+    /// Copy instead of linking.
+    #[arg(long)]
+    copy: bool,
+    /// Do not try the public sources.
+    #[arg(long)]
+    no_download: bool,
+    /// Replace a cache entry that fails verification.
+    #[arg(long)]
+    force: bool,
 }
 
 fn main() {
@@ -134,216 +142,229 @@ fn data_dir() -> Option<PathBuf> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
-        Cmd::List => {
-            for d in Dataset::ALL {
-                let found = match resolve::locate(d) {
-                    Ok(p) => p.display().to_string(),
-                    Err(_) => "not found".into(),
-                };
-                println!(
-                    "{:<16} {:<14} {}\n{:<16} traversals: {}",
-                    d.name(),
-                    if d.in_mirror() {
-                        "(mirror)"
-                    } else {
-                        "(not mirrored)"
-                    },
-                    found,
-                    "",
-                    d.traversals().join(" ")
-                );
-            }
-            Ok(())
-        }
-        Cmd::Check {
-            dataset,
-            traversals,
-            frame_set,
-            align,
-            gps_season,
-            first_row_frame,
-            standardise,
-            headers,
-            all_repairs,
-        } => {
-            let ds = Dataset::parse(&dataset)?;
-            let mut opts = LoadOptions::default();
-            opts.nordland.frame_set = match frame_set {
-                FrameSetArg::Fps1 => FrameSet::Fps1,
-                FrameSetArg::Fps01 => FrameSet::Fps01,
-                FrameSetArg::Fps01Mirror => FrameSet::Fps01Mirror,
-            };
-            opts.nordland.alignment = match align {
-                AlignArg::Row => GpsAlignment::Row,
-                AlignArg::TimeOfDay => GpsAlignment::TimeOfDay { first_row_frame },
-                AlignArg::TimeOfDayInterpolated => {
-                    GpsAlignment::TimeOfDayInterpolated { first_row_frame }
-                }
-            };
-            opts.nordland.gps_season = gps_season;
-            opts.nordland.standardise = standardise;
-            if ds == Dataset::NordlandGps {
-                return check_gps(&traversals);
-            }
-            let names: Vec<String> = if traversals.is_empty() {
-                ds.traversals().into_iter().map(String::from).collect()
+        Cmd::List => list(),
+        Cmd::Check(args) => check(args),
+        Cmd::Verify { dataset, dir } => verify(&dataset, dir),
+        Cmd::Fetch(args) => fetch_datasets(args),
+        Cmd::Checksums { dataset, dir } => checksums(&dataset, &dir),
+    }
+}
+
+/// `list`: every dataset, where it is found and its traversals.
+fn list() -> Result<()> {
+    for d in Dataset::ALL {
+        let found = match resolve::locate(d) {
+            Ok(p) => p.display().to_string(),
+            Err(_) => "not found".into(),
+        };
+        println!(
+            "{:<16} {:<14} {}\n{:<16} traversals: {}",
+            d.name(),
+            if d.in_mirror() {
+                "(mirror)"
             } else {
-                traversals
-            };
-            let mut loaded: Vec<Traversal> = Vec::new();
-            let mut failed = 0;
-            for name in &names {
-                match resolve::load(&dataset, name, &opts) {
-                    Ok(t) => {
-                        report(&t, headers, all_repairs)?;
-                        loaded.push(t);
-                    }
-                    Err(e) => {
-                        failed += 1;
-                        println!("{dataset}/{name}: ERROR: {e}");
-                    }
-                }
+                "(not mirrored)"
+            },
+            found,
+            "",
+            d.traversals().join(" ")
+        );
+    }
+    Ok(())
+}
+
+/// The loader options that `check`'s Nordland flags select.
+fn load_options(args: &CheckArgs) -> LoadOptions {
+    let mut opts = LoadOptions::default();
+    opts.nordland.frame_set = match args.frame_set {
+        FrameSetArg::Fps1 => FrameSet::Fps1,
+        FrameSetArg::Fps01 => FrameSet::Fps01,
+        FrameSetArg::Fps01Mirror => FrameSet::Fps01Mirror,
+    };
+    let first_row_frame = args.first_row_frame;
+    opts.nordland.alignment = match args.align {
+        AlignArg::Row => GpsAlignment::Row,
+        AlignArg::TimeOfDay => GpsAlignment::TimeOfDay { first_row_frame },
+        AlignArg::TimeOfDayInterpolated => GpsAlignment::TimeOfDayInterpolated { first_row_frame },
+    };
+    opts.nordland.gps_season = args.gps_season.clone();
+    opts.nordland.standardise = args.standardise;
+    opts
+}
+
+/// `check`: load each traversal, report it, and check that the traversals of
+/// a frame-synchronised dataset share their frame ids.
+fn check(args: CheckArgs) -> Result<()> {
+    let ds = Dataset::parse(&args.dataset)?;
+    let opts = load_options(&args);
+    if ds == Dataset::NordlandGps {
+        return check_gps(&args.traversals);
+    }
+    let dataset = &args.dataset;
+    let names: Vec<String> = if args.traversals.is_empty() {
+        ds.traversals().into_iter().map(String::from).collect()
+    } else {
+        args.traversals
+    };
+    let mut loaded: Vec<Traversal> = Vec::new();
+    let mut failed = 0;
+    for name in &names {
+        match resolve::load(dataset, name, &opts) {
+            Ok(t) => {
+                report(&t, args.headers, args.all_repairs)?;
+                loaded.push(t);
             }
-            if matches!(
-                ds,
-                Dataset::GardensPoint | Dataset::Nordland64x32 | Dataset::Nordland
-            ) {
-                for w in loaded.windows(2) {
-                    match w[0].check_aligned(&w[1]) {
-                        Ok(()) => println!(
-                            "aligned: {} and {} have the same {} frame ids",
-                            w[0].name,
-                            w[1].name,
-                            w[0].len()
-                        ),
-                        Err(e) => {
-                            failed += 1;
-                            println!("ERROR: {e}");
-                        }
-                    }
-                }
+            Err(e) => {
+                failed += 1;
+                println!("{dataset}/{name}: ERROR: {e}");
             }
-            if failed > 0 {
-                bail!("{failed} check(s) failed");
-            }
-            Ok(())
-        }
-        Cmd::Verify { dataset, dir } => {
-            let ds = Dataset::parse(&dataset)?;
-            let dir = match dir {
-                Some(d) => d,
-                None => resolve::locate(ds)?,
-            };
-            let m = Manifest::embedded()?;
-            let entry = m.get(&dataset)?;
-            let sums = spl_core::data_mirror().and_then(|m| fetch::read_mirror_sums(&m));
-            let v = fetch::verify(&dir, entry, data_dir().as_deref(), sums.as_ref(), &dataset)
-                .with_context(|| format!("verifying {}", dir.display()))?;
-            println!(
-                "{dataset}: {} verified ({} files by checksum, {} files by tree digest)",
-                dir.display(),
-                v.files,
-                v.tree_files
-            );
-            Ok(())
-        }
-        Cmd::Fetch {
-            dataset,
-            mirror,
-            cache,
-            copy,
-            no_download,
-            force,
-        } => {
-            let cache = cache
-                .or_else(resolve::cache_dir)
-                .context("no cache folder: run inside the repository or set SPL_DATA_CACHE")?;
-            let opts = FetchOptions {
-                mirror: mirror.or_else(spl_core::data_mirror),
-                cache,
-                data_dir: data_dir(),
-                mode: if copy { Mode::Copy } else { Mode::Link },
-                download: !no_download,
-                force,
-            };
-            let names: Vec<String> = if dataset == "all" {
-                Dataset::ALL
-                    .iter()
-                    .filter(|d| d.in_mirror())
-                    .map(|d| d.name().to_string())
-                    .collect()
-            } else {
-                Dataset::parse(&dataset)?;
-                vec![dataset]
-            };
-            // `all` tries every dataset, even after one fails, then reports every
-            // failure and exits non-zero: the datasets that were fetched stay fetched.
-            let mut failures: Vec<(String, spl_data::Error)> = Vec::new();
-            for n in &names {
-                let r = match fetch::fetch(n, &opts) {
-                    Ok(r) => r,
-                    Err(e) if names.len() == 1 => return Err(e.into()),
-                    Err(e) => {
-                        eprintln!("{n}: FAILED (every failure is listed at the end)");
-                        failures.push((n.clone(), e));
-                        continue;
-                    }
-                };
-                let how = match &r.origin {
-                    Origin::AlreadyPresent => "already present".to_string(),
-                    Origin::MirrorLink(p) => format!("linked to {}", p.display()),
-                    Origin::MirrorCopy(p) => format!("copied from {}", p.display()),
-                    Origin::Downloaded => "downloaded from the public sources".to_string(),
-                };
-                println!(
-                    "{n}: {} {how}; verified {} files by checksum and {} by tree digest",
-                    r.dest.display(),
-                    r.verified.files,
-                    r.verified.tree_files
-                );
-            }
-            if !failures.is_empty() {
-                let done: Vec<&str> = names
-                    .iter()
-                    .filter(|n| failures.iter().all(|(f, _)| f != *n))
-                    .map(String::as_str)
-                    .collect();
-                let mut msg = format!(
-                    "{} of {} datasets could not be fetched: {} (fetched: {})",
-                    failures.len(),
-                    names.len(),
-                    failures
-                        .iter()
-                        .map(|(n, _)| n.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    if done.is_empty() {
-                        "none".to_string()
-                    } else {
-                        done.join(", ")
-                    }
-                );
-                for (n, e) in &failures {
-                    msg.push_str(&format!("\n\n{n}: {e}"));
-                }
-                bail!(msg);
-            }
-            Ok(())
-        }
-        Cmd::Checksums { dataset, dir } => {
-            let m = Manifest::embedded()?;
-            let entry = m.get(&dataset)?;
-            let skip: Vec<String> = entry.trees.iter().map(|t| t.dir.clone()).collect();
-            print!("{}", fetch::listing(&dir, &skip)?);
-            for t in &entry.trees {
-                match fetch::tree_digest(&dir.join(&t.dir), &t.names()) {
-                    Ok(d) => eprintln!("tree {}: {d}", t.dir),
-                    Err(missing) => eprintln!("tree {}: {} files missing", t.dir, missing.len()),
-                }
-            }
-            Ok(())
         }
     }
+    if matches!(
+        ds,
+        Dataset::GardensPoint | Dataset::Nordland64x32 | Dataset::Nordland
+    ) {
+        for w in loaded.windows(2) {
+            match w[0].check_aligned(&w[1]) {
+                Ok(()) => println!(
+                    "aligned: {} and {} have the same {} frame ids",
+                    w[0].name,
+                    w[1].name,
+                    w[0].len()
+                ),
+                Err(e) => {
+                    failed += 1;
+                    println!("ERROR: {e}");
+                }
+            }
+        }
+    }
+    if failed > 0 {
+        bail!("{failed} check(s) failed");
+    }
+    Ok(())
+}
+
+/// `verify`: a dataset folder against the recorded checksums.
+fn verify(dataset: &str, dir: Option<PathBuf>) -> Result<()> {
+    let ds = Dataset::parse(dataset)?;
+    let dir = match dir {
+        Some(d) => d,
+        None => resolve::locate(ds)?,
+    };
+    let m = Manifest::embedded()?;
+    let entry = m.get(dataset)?;
+    let sums = spl_core::data_mirror().and_then(|m| fetch::read_mirror_sums(&m));
+    let v = fetch::verify(&dir, entry, data_dir().as_deref(), sums.as_ref(), dataset)
+        .with_context(|| format!("verifying {}", dir.display()))?;
+    println!(
+        "{dataset}: {} verified ({} files by checksum, {} files by tree digest)",
+        dir.display(),
+        v.files,
+        v.tree_files
+    );
+    Ok(())
+}
+
+/// `fetch`: one dataset, or every mirror dataset for `all`.
+fn fetch_datasets(args: FetchArgs) -> Result<()> {
+    let cache = args
+        .cache
+        .or_else(resolve::cache_dir)
+        .context("no cache folder: run inside the repository or set SPL_DATA_CACHE")?;
+    let opts = FetchOptions {
+        mirror: args.mirror.or_else(spl_core::data_mirror),
+        cache,
+        data_dir: data_dir(),
+        mode: if args.copy { Mode::Copy } else { Mode::Link },
+        download: !args.no_download,
+        force: args.force,
+    };
+    let names: Vec<String> = if args.dataset == "all" {
+        Dataset::ALL
+            .iter()
+            .filter(|d| d.in_mirror())
+            .map(|d| d.name().to_string())
+            .collect()
+    } else {
+        Dataset::parse(&args.dataset)?;
+        vec![args.dataset]
+    };
+    // `all` tries every dataset, even after one fails, then reports every
+    // failure and exits non-zero: the datasets that were fetched stay fetched.
+    let mut failures: Vec<(String, spl_data::Error)> = Vec::new();
+    for n in &names {
+        let r = match fetch::fetch(n, &opts) {
+            Ok(r) => r,
+            Err(e) if names.len() == 1 => return Err(e.into()),
+            Err(e) => {
+                eprintln!("{n}: FAILED (every failure is listed at the end)");
+                failures.push((n.clone(), e));
+                continue;
+            }
+        };
+        let how = match &r.origin {
+            Origin::AlreadyPresent => "already present".to_string(),
+            Origin::MirrorLink(p) => format!("linked to {}", p.display()),
+            Origin::MirrorCopy(p) => format!("copied from {}", p.display()),
+            Origin::Downloaded => "downloaded from the public sources".to_string(),
+        };
+        println!(
+            "{n}: {} {how}; verified {} files by checksum and {} by tree digest",
+            r.dest.display(),
+            r.verified.files,
+            r.verified.tree_files
+        );
+    }
+    if !failures.is_empty() {
+        bail!(fetch_failures(&names, &failures));
+    }
+    Ok(())
+}
+
+/// The error of a `fetch all` that failed for some datasets: which failed,
+/// which were fetched, then each failure in full.
+fn fetch_failures(names: &[String], failures: &[(String, spl_data::Error)]) -> String {
+    let done: Vec<&str> = names
+        .iter()
+        .filter(|n| failures.iter().all(|(f, _)| f != *n))
+        .map(String::as_str)
+        .collect();
+    let mut msg = format!(
+        "{} of {} datasets could not be fetched: {} (fetched: {})",
+        failures.len(),
+        names.len(),
+        failures
+            .iter()
+            .map(|(n, _)| n.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        if done.is_empty() {
+            "none".to_string()
+        } else {
+            done.join(", ")
+        }
+    );
+    for (n, e) in failures {
+        msg.push_str(&format!("\n\n{n}: {e}"));
+    }
+    msg
+}
+
+/// `checksums`: the checksum listing of a folder (stdout) and its tree
+/// digests (stderr).
+fn checksums(dataset: &str, dir: &Path) -> Result<()> {
+    let m = Manifest::embedded()?;
+    let entry = m.get(dataset)?;
+    let skip: Vec<String> = entry.trees.iter().map(|t| t.dir.clone()).collect();
+    print!("{}", fetch::listing(dir, &skip)?);
+    for t in &entry.trees {
+        match fetch::tree_digest(&dir.join(&t.dir), &t.names()) {
+            Ok(d) => eprintln!("tree {}: {d}", t.dir),
+            Err(missing) => eprintln!("tree {}: {} files missing", t.dir, missing.len()),
+        }
+    }
+    Ok(())
 }
 
 fn check_gps(seasons: &[String]) -> Result<()> {

@@ -12,6 +12,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
+use ndarray::Array2;
 use spl_core::perturb::{self, Perturbation, Unit};
 use std::path::{Path, PathBuf};
 
@@ -182,6 +183,18 @@ fn flag_of(field: &str) -> String {
     format!("--{}", field.replace('_', "-"))
 }
 
+/// A `Param` error of [`Perturbation`] named by the flag that sets the field.
+fn flag_error(e: spl_core::Error) -> anyhow::Error {
+    match e {
+        spl_core::Error::Param {
+            name,
+            value,
+            reason,
+        } => anyhow::anyhow!("{} {value}: {reason}", flag_of(&name)),
+        e => e.into(),
+    }
+}
+
 fn perturbation(cli: &Cli) -> Result<Perturbation> {
     let p = Perturbation {
         noise: cli.noise,
@@ -199,15 +212,8 @@ fn perturbation(cli: &Cli) -> Result<Perturbation> {
         },
         seed: cli.seed,
     };
-    match p.validate() {
-        Ok(()) => Ok(p),
-        Err(spl_core::Error::Param {
-            name,
-            value,
-            reason,
-        }) => bail!("{} {value}: {reason}", flag_of(&name)),
-        Err(e) => Err(e.into()),
-    }
+    p.validate().map_err(flag_error)?;
+    Ok(p)
 }
 
 fn write_query_map(path: &Path, frames: &[usize]) -> Result<()> {
@@ -221,14 +227,18 @@ fn write_query_map(path: &Path, frames: &[usize]) -> Result<()> {
     Ok(())
 }
 
-fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
-    let pert = perturbation(cli)?;
+/// The query as read: descriptors, the original frame of each row when
+/// `spl-extract --skip-bad` left frames out, and each row's position.
+struct Inputs {
+    descriptors: Array2<f32>,
+    row_frames: Option<Vec<usize>>,
+    positions: Array2<f64>,
+}
 
-    // The folder is claimed before any work (a second run on it fails at
-    // once, naming this one's pid); the four files are written beside it and
-    // swapped in together, and perturbation.json records the run's id and
-    // the others' SHA-256.
-    let mut run = spl_core::staging::RunOutput::begin(
+/// Claims `--out` before any work: a second run on it fails at once, naming
+/// this one's pid.
+fn claim(cli: &Cli) -> Result<spl_core::staging::RunOutput> {
+    spl_core::staging::RunOutput::begin(
         &cli.out,
         &[OUT_DESCRIPTORS, OUT_POSITIONS, OUT_QUERY_MAP, OUT_JSON],
         cli.force,
@@ -240,8 +250,12 @@ fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
             cli.out.display()
         ),
         e => e.into(),
-    })?;
+    })
+}
 
+/// Reads `--descriptors` and `--positions` and pairs each descriptor row with
+/// its frame's position.
+fn read_inputs(cli: &Cli) -> Result<Inputs> {
     let descriptors = spl_core::npy::read_f32_2d(&cli.descriptors)
         .with_context(|| format!("--descriptors {}", cli.descriptors.display()))?;
     spl_core::check_descriptors(
@@ -282,33 +296,54 @@ fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
             all_positions.select(ndarray::Axis(0), f)
         }
     };
-    let mean_step = perturb::mean_step(positions.view());
-    let out = match pert.apply(descriptors.view(), positions.view()) {
-        Ok(o) => o,
-        Err(spl_core::Error::Param {
-            name,
-            value,
-            reason,
-        }) => bail!("{} {value}: {reason}", flag_of(&name)),
-        Err(e) => return Err(e.into()),
-    };
+    Ok(Inputs {
+        descriptors,
+        row_frames,
+        positions,
+    })
+}
 
-    let n = positions.nrows();
-    let m = out.frames.len();
-    let mut shown = vec![0usize; n];
-    for &f in &out.frames {
-        shown[f] += 1;
+/// How the resampling changed the frames: input frames never shown, and
+/// output frames that repeat one shown before.
+struct FrameCounts {
+    input: usize,
+    output: usize,
+    skipped: usize,
+    repeats: usize,
+}
+
+impl FrameCounts {
+    fn of(input: usize, frames: &[usize]) -> Self {
+        let mut shown = vec![0usize; input];
+        for &f in frames {
+            shown[f] += 1;
+        }
+        let skipped = shown.iter().filter(|&&c| c == 0).count();
+        FrameCounts {
+            input,
+            output: frames.len(),
+            skipped,
+            repeats: frames.len() - (input - skipped),
+        }
     }
-    let skipped = shown.iter().filter(|&&c| c == 0).count();
-    let repeats = m - (n - skipped);
+}
 
+/// The contents of `perturbation.json` before the run record is added.
+fn record_json(
+    cli: &Cli,
+    pert: &Perturbation,
+    inputs: &Inputs,
+    out: &perturb::Perturbed,
+    counts: &FrameCounts,
+) -> Result<serde_json::Value> {
+    let n = counts.input;
     let mut in_desc = serde_json::json!({
         "path": cli.descriptors.display().to_string(),
         "sha256": spl_core::sha256_file(&cli.descriptors)?,
         "frames": n,
-        "dim": descriptors.ncols(),
+        "dim": inputs.descriptors.ncols(),
     });
-    if let Some(f) = &row_frames {
+    if let Some(f) = &inputs.row_frames {
         in_desc["row_frames"] = serde_json::json!(f);
         in_desc["row_frames_meaning"] = serde_json::json!(
             "original frame of each input row (spl-extract --skip-bad left the others out); \
@@ -319,9 +354,9 @@ fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
         "path": cli.positions.display().to_string(),
         "sha256": spl_core::sha256_file(&cli.positions)?,
         "frames": n,
-        "mean_step": mean_step,
+        "mean_step": perturb::mean_step(inputs.positions.view()),
     });
-    let mut record = serde_json::json!({
+    Ok(serde_json::json!({
         "tool": "spl-perturb",
         "version": env!("CARGO_PKG_VERSION"),
         "perturbation": pert,
@@ -341,23 +376,38 @@ fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
         "inputs": { "descriptors": in_desc, "positions": in_pos },
         "frames": {
             "input": n,
-            "output": m,
-            "input_frames_skipped": skipped,
-            "output_frames_repeated": repeats,
+            "output": counts.output,
+            "input_frames_skipped": counts.skipped,
+            "output_frames_repeated": counts.repeats,
         },
         "outputs": {
             "descriptors": OUT_DESCRIPTORS,
             "positions": OUT_POSITIONS,
             "query_map": OUT_QUERY_MAP,
         },
-    });
+    }))
+}
+
+fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
+    let pert = perturbation(cli)?;
+
+    // The folder is claimed before any work; the four files are written
+    // beside it and swapped in together, and perturbation.json records the
+    // run's id and the others' SHA-256.
+    let mut run = claim(cli)?;
+    let inputs = read_inputs(cli)?;
+    let out = pert
+        .apply(inputs.descriptors.view(), inputs.positions.view())
+        .map_err(flag_error)?;
+    let counts = FrameCounts::of(inputs.positions.nrows(), &out.frames);
+    let mut record = record_json(cli, &pert, &inputs, &out, &counts)?;
 
     spl_core::npy::write_f32(&run.path(OUT_DESCRIPTORS), &out.descriptors)?;
     run.add(OUT_DESCRIPTORS)?;
     spl_core::positions::write(&run.path(OUT_POSITIONS), out.positions.view())?;
     run.add(OUT_POSITIONS)?;
     // The map names original frames, which the reference is aligned with.
-    let original: Vec<usize> = match &row_frames {
+    let original: Vec<usize> = match &inputs.row_frames {
         None => out.frames.clone(),
         Some(f) => out.frames.iter().map(|&r| f[r]).collect(),
     };
@@ -369,6 +419,12 @@ fn run(cli: &Cli, mut run_record: spl_core::record::RunRecord) -> Result<()> {
     run.write_run_json(OUT_JSON, &record)?;
     run.commit()?;
 
+    let FrameCounts {
+        input: n,
+        output: m,
+        skipped,
+        repeats,
+    } = counts;
     println!(
         "{}: {m} frames from {n} ({skipped} skipped, {repeats} repeats); noise σ {}, drift {}, \
          offset [{}, {}] (positions' units; scale {}), seed {}",
