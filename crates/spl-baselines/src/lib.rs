@@ -65,6 +65,7 @@ pub mod pixel;
 pub mod quick;
 pub mod run;
 pub mod seqslam;
+mod simd;
 mod validate;
 pub mod vpr;
 

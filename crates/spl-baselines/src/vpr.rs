@@ -78,6 +78,7 @@
 //! graph. The scores matrix `[reference × query]` is written in full.
 
 use crate::opr::{cost_of, Entry, OprOutput};
+use crate::simd::vote;
 use crate::validate;
 use ndarray::{Array2, ArrayView1, ArrayView2};
 use rayon::prelude::*;
@@ -311,37 +312,6 @@ impl DimensionsHashing {
     }
 }
 
-/// Adds weight `w` to the votes of the frames whose bit is set in `bits` (64
-/// frames a word), and marks them voted.
-#[inline(always)]
-fn vote_body(votes: &mut [f32], seen: &mut [u64], bits: &[u64], w: f64) {
-    for ((v, s), &b) in votes.chunks_mut(64).zip(seen.iter_mut()).zip(bits) {
-        *s |= b;
-        for (lane, v) in v.iter_mut().enumerate() {
-            let add = ((b >> lane) & 1) as f64 * w;
-            *v = (*v as f64 + add) as f32;
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn vote_avx2(votes: &mut [f32], seen: &mut [u64], bits: &[u64], w: f64) {
-    vote_body(votes, seen, bits, w)
-}
-
-/// [`vote_body`] with 4-wide `f64` vectors where the CPU has AVX2 (the same
-/// roundings either way).
-#[allow(unsafe_code)]
-fn vote(votes: &mut [f32], seen: &mut [u64], bits: &[u64], w: f64) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { vote_avx2(votes, seen, bits, w) };
-    }
-    vote_body(votes, seen, bits, w)
-}
-
 /// Validated VPR matcher.
 #[derive(Debug, Clone)]
 pub struct Vpr {
@@ -374,6 +344,47 @@ pub struct VprTrace {
 struct Search {
     rows: Vec<HashMap<usize, Node>>,
     trace: VprTrace,
+}
+
+/// Whether the robot is lost after the best hypothesis `best`: the last
+/// `lost_window` nodes of its path, more than `lost_ratio` of them hidden
+/// (node cost above `non_match_cost`).
+fn is_lost(p: &VprParams, rows: &[HashMap<usize, Node>], best: (usize, usize)) -> bool {
+    let (mut q, mut r) = best;
+    let (mut seen, mut hidden) = (0usize, 0usize);
+    while seen < p.lost_window {
+        let n = rows[q][&r];
+        seen += 1;
+        hidden += (n.cost > p.non_match_cost) as usize;
+        if n.parent == usize::MAX || q == 0 {
+            break;
+        }
+        q -= 1;
+        r = n.parent;
+    }
+    seen >= p.lost_window && hidden as f64 / seen as f64 > p.lost_ratio
+}
+
+/// The reference place per query of the path back from `best` (0 for the
+/// queries before its first node).
+fn final_path(
+    rows: &[HashMap<usize, Node>],
+    best: Option<(usize, usize)>,
+    n_q: usize,
+) -> Vec<usize> {
+    let mut path = vec![0usize; n_q];
+    if let Some((mut q, mut r)) = best {
+        loop {
+            path[q] = r;
+            let n = rows[q][&r];
+            if n.parent == usize::MAX || q == 0 {
+                break;
+            }
+            q -= 1;
+            r = n.parent;
+        }
+    }
+    path
 }
 
 impl Vpr {
@@ -504,37 +515,12 @@ impl Vpr {
             }
             let b = best.expect("searched");
             trace.online.push(b);
-            // Lost: the last nodes of the best path, mostly hidden.
-            let (mut q, mut r) = b;
-            let (mut seen, mut hidden) = (0usize, 0usize);
-            while seen < p.lost_window {
-                let n = rows[q][&r];
-                seen += 1;
-                hidden += (n.cost > p.non_match_cost) as usize;
-                if n.parent == usize::MAX || q == 0 {
-                    break;
-                }
-                q -= 1;
-                r = n.parent;
-            }
-            relocalize = seen >= p.lost_window && hidden as f64 / seen as f64 > p.lost_ratio;
+            relocalize = is_lost(p, &rows, b);
             if relocalize && qu + 1 < n_q {
                 trace.lost_after.push(qu);
             }
         }
-        let mut path = vec![0usize; n_q];
-        if let Some((mut q, mut r)) = best {
-            loop {
-                path[q] = r;
-                let n = rows[q][&r];
-                if n.parent == usize::MAX || q == 0 {
-                    break;
-                }
-                q -= 1;
-                r = n.parent;
-            }
-        }
-        trace.path = path;
+        trace.path = final_path(&rows, best, n_q);
         Search { rows, trace }
     }
 
