@@ -1,5 +1,5 @@
 //! The pickle machine: runs a pickle's opcodes (protocols 2–5) into an
-//! arena of [`Value`]s, executing nothing; [`super::plain`] makes the result
+//! arena of [`Value`]s, executing nothing; `plain.rs` makes the result
 //! plain numbers and sequences.
 
 use std::collections::HashMap;
