@@ -2,12 +2,13 @@
 //!
 //! This crate owns the evaluation protocol of SPEC §5, so that every method
 //! is scored by one implementation: ground truth from frame alignment or
-//! positions ([`GroundTruth`]), the evaluated query set ([`QuerySet`]), the
-//! exact precision-recall curve of single best matches with AUC and recall
-//! at 100 % precision ([`pr_curve`]), recall@K from a score matrix
-//! ([`recall_at_k`]), the Delta-style recall@1 against tolerance and AUC
-//! against tolerance, plus reports (JSON, CSV, Markdown tables beside the
-//! paper's numbers) and figures. Other published conventions are available
+//! positions ([`GroundTruth`], asked for as a [`GroundTruthChoice`]), the
+//! evaluated query set ([`QuerySet`]), the exact precision-recall curve of
+//! single best matches with AUC and recall at 100 % precision
+//! ([`pr_curve`]), recall@K from a score matrix ([`recall_at_k`]), the
+//! Delta-style recall@1 against tolerance and AUC against tolerance, plus
+//! reports (JSON, CSV, Markdown tables beside the paper's numbers) and
+//! figures. Other published conventions are available
 //! only by name ([`Convention`]).
 //!
 //! It reads method outputs through `spl-core` ([`spl_core::ScoreMatrix`],
@@ -19,6 +20,7 @@ pub mod ground_truth;
 pub mod pr;
 pub mod queries;
 pub mod recall;
+pub mod truth;
 
 #[cfg(test)]
 mod crosscheck;
@@ -36,6 +38,7 @@ pub use queries::{QuerySelection, QuerySet};
 pub use recall::{
     auc_vs_tolerance, check_scores, recall_at_1_vs_tolerance, recall_at_k, SweepPoint,
 };
+pub use truth::GroundTruthChoice;
 mod markdown;
 pub mod paper;
 pub mod report;
