@@ -6,85 +6,11 @@
 //! JFIF, SOF0, EOI): [`crate::frames::image_info`] reads them, a JPEG decoder
 //! will not.
 
+mod images;
+
+pub use images::{jpeg_bytes, png_bytes};
+
 use std::path::{Path, PathBuf};
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut crc = 0xFFFF_FFFFu32;
-    for &b in data {
-        crc ^= b as u32;
-        for _ in 0..8 {
-            let mask = (crc & 1).wrapping_neg();
-            crc = (crc >> 1) ^ (0xEDB8_8320 & mask);
-        }
-    }
-    !crc
-}
-
-fn adler32(data: &[u8]) -> u32 {
-    let (mut a, mut b) = (1u32, 0u32);
-    for &x in data {
-        a = (a + x as u32) % 65521;
-        b = (b + a) % 65521;
-    }
-    (b << 16) | a
-}
-
-fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    out.extend((data.len() as u32).to_be_bytes());
-    let mut c = kind.to_vec();
-    c.extend_from_slice(data);
-    out.extend_from_slice(&c);
-    out.extend(crc32(&c).to_be_bytes());
-}
-
-/// A valid `w × h` RGB PNG (uncompressed deflate), a grey gradient.
-pub fn png_bytes(w: u32, h: u32) -> Vec<u8> {
-    let mut raw = Vec::with_capacity((h * (3 * w + 1)) as usize);
-    for y in 0..h {
-        raw.push(0);
-        for x in 0..w {
-            let v = ((x * 7 + y * 13) % 256) as u8;
-            raw.extend([v, v, v]);
-        }
-    }
-    let mut z = vec![0x78, 0x01];
-    let blocks: Vec<&[u8]> = if raw.is_empty() {
-        vec![&[]]
-    } else {
-        raw.chunks(65_535).collect()
-    };
-    for (i, b) in blocks.iter().enumerate() {
-        z.push(u8::from(i + 1 == blocks.len()));
-        let n = b.len() as u16;
-        z.extend(n.to_le_bytes());
-        z.extend((!n).to_le_bytes());
-        z.extend_from_slice(b);
-    }
-    z.extend(adler32(&raw).to_be_bytes());
-    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
-    let mut ihdr = Vec::new();
-    ihdr.extend(w.to_be_bytes());
-    ihdr.extend(h.to_be_bytes());
-    ihdr.extend([8, 2, 0, 0, 0]);
-    chunk(&mut out, b"IHDR", &ihdr);
-    chunk(&mut out, b"IDAT", &z);
-    chunk(&mut out, b"IEND", &[]);
-    out
-}
-
-/// A header-only JPEG stub of `w × h` (not decodable).
-pub fn jpeg_bytes(w: u32, h: u32) -> Vec<u8> {
-    let mut out = vec![0xFF, 0xD8];
-    out.extend([0xFF, 0xE0, 0, 16]);
-    out.extend(b"JFIF\0");
-    out.extend([1, 1, 0, 0, 1, 0, 1, 0, 0]);
-    out.extend([0xFF, 0xC0, 0, 17, 8]);
-    out.extend((h as u16).to_be_bytes());
-    out.extend((w as u16).to_be_bytes());
-    out.extend([3, 1, 0x22, 0, 2, 0x11, 1, 3, 0x11, 1]);
-    out.extend([0xFF, 0xD9]);
-    out
-}
 
 fn write(path: &Path, bytes: &[u8]) {
     if let Some(p) = path.parent() {
@@ -234,20 +160,4 @@ pub fn st_lucia(dir: &Path, traversal: &str, frames: usize, gps_rows: usize) -> 
         (gps.join("\n") + "\n").as_bytes(),
     );
     root
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn png_fixture_has_valid_crc_and_adler() {
-        let p = png_bytes(3, 2);
-        // IHDR CRC covers type+data.
-        let ihdr = &p[12..29];
-        let crc = u32::from_be_bytes(p[29..33].try_into().unwrap());
-        assert_eq!(crc32(ihdr), crc);
-        assert_eq!(crc32(b"IEND"), 0xAE42_6082);
-        assert_eq!(adler32(b"Wikipedia"), 0x11E6_0398);
-    }
 }
