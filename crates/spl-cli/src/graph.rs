@@ -3,8 +3,11 @@
 //! anything runs: its key depends on its inputs and on its upstream stages'
 //! keys, not on their outputs.
 
+pub use crate::stage::Output;
 use crate::stage::Stage;
-use crate::tools::{Arch, EvalArgs, LearnedInputs, MatchArgs, TrainArgs};
+use crate::tools::{
+    Arch, EvalArgs, ExtractArgs, LearnedInputs, MatchArgs, Matcher, PerturbArgs, TrainArgs,
+};
 use std::path::PathBuf;
 
 /// The phases of a run, in order; the stages of one phase are independent.
@@ -43,16 +46,14 @@ impl Phase {
 /// What a stage does.
 #[derive(Clone, Debug)]
 pub enum Action {
-    /// `spl-extract` on a list of images; `bayer`: their Bayer pattern
-    /// (`--bayer`), for raw mosaics to demosaic.
+    /// `spl-extract` on a list of images.
     Extract {
         images: Vec<PathBuf>,
-        bayer: Option<&'static str>,
+        args: ExtractArgs,
     },
     /// Pixel descriptors of image lists, in-process: each list to the
     /// stage-folder file named beside it.
     Pixels { lists: Vec<(Vec<PathBuf>, String)> },
-    /// `spl-train`.
     /// `spl-train`; `positions`: none for a route without them.
     Train {
         descriptors: PathBuf,
@@ -63,7 +64,7 @@ pub enum Action {
     Perturb {
         descriptors: PathBuf,
         positions: PathBuf,
-        args: Vec<String>,
+        args: PerturbArgs,
     },
     /// `spl-localize`; `positions`: none for a route without them.
     Localize {
@@ -71,11 +72,13 @@ pub enum Action {
         query: PathBuf,
         positions: Option<PathBuf>,
     },
-    /// `spl-match`.
+    /// `spl-match`; `positions`: the reference's and the query's, for a
+    /// method that reads them.
     Match {
         args: MatchArgs,
         reference: PathBuf,
         query: PathBuf,
+        positions: Option<(PathBuf, PathBuf)>,
     },
     /// `spl-eval evaluate` of labelled method folders.
     Evaluate {
@@ -120,23 +123,6 @@ pub struct TimingInputs {
     pub data: String,
 }
 
-/// A file written by a stage, with that stage's key.
-#[derive(Clone, Debug)]
-pub struct Output {
-    pub file: PathBuf,
-    pub key: String,
-}
-
-impl Output {
-    /// `name` inside `stage`'s folder.
-    pub fn of(stage: &Stage, name: &str) -> Self {
-        Output {
-            file: stage.path(name),
-            key: stage.key.clone(),
-        }
-    }
-}
-
 /// A planned stage.
 #[derive(Clone, Debug)]
 pub struct Planned {
@@ -159,8 +145,8 @@ pub enum MethodKind {
         inputs: LearnedInputs,
         augmented: bool,
     },
-    /// A classical method of `spl-match` (its subcommand).
-    Classical(&'static str),
+    /// A classical method of `spl-match`.
+    Classical(Matcher),
 }
 
 impl MethodKind {

@@ -1,7 +1,7 @@
 //! A traversal's inputs as the tools read them: its images in frame order,
 //! a folder holding exactly those images, and its positions file.
 
-use crate::stage::StageCache;
+use crate::stage::{Output, StageCache};
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 
@@ -27,7 +27,24 @@ pub(crate) struct PositionsFile {
     pub sha: String,
 }
 
+impl PositionsFile {
+    /// The file as a stage input (named in keys by its sha256).
+    pub fn input(&self) -> Output {
+        Output::outside(self.path.clone(), &self.sha)
+    }
+}
+
 impl TraversalInputs {
+    /// The positions as a stage input, when the traversal has them.
+    pub fn positions_input(&self) -> Option<Output> {
+        self.positions.as_ref().map(PositionsFile::input)
+    }
+
+    /// The image folder as a stage input (named in keys by the images' digest).
+    pub fn images_input(&self) -> Output {
+        Output::outside(self.image_dir.clone(), &self.images_sha)
+    }
+
     /// The positions file, or an error saying that `what` needs one.
     pub fn positions_file(&self, what: &str) -> Result<&PositionsFile> {
         self.positions

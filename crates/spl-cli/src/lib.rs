@@ -30,5 +30,5 @@ pub mod run_report;
 pub mod settings;
 pub mod stage;
 pub mod sweep;
-mod timing;
+pub mod timing;
 pub mod tools;

@@ -1,9 +1,10 @@
 //! `spl`: the command-line entry point of the workspace.
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use spl_cli::settings::Settings;
 use spl_cli::stage::StageCache;
+use spl_cli::tools::{Device, Precision};
 use std::path::PathBuf;
 
 // Nordland's training schedule, chosen by measurement
@@ -147,28 +148,6 @@ struct RunArgs {
     epochs: usize,
     #[command(flatten)]
     common: Common,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum Device {
-    /// CUDA when the libtorch in use has it and a GPU is visible, else CPU.
-    Auto,
-    /// Always the CPU.
-    Cpu,
-    /// The first CUDA GPU.
-    Cuda,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum Precision {
-    /// float32 (default here, so the report's numbers are the same on every machine).
-    Fp32,
-    /// bfloat16 convolutions in the encoder trunk (fast only with AMX, AVX512-BF16 or CUDA;
-    /// spl-extract warns where it is slow).
-    Bf16,
-    /// spl-extract's choice: bf16 on CUDA or a CPU with AMX or AVX512-BF16, fp32 elsewhere. The
-    /// descriptors, and so every number, then depend on the machine; each sidecar records what ran.
-    Auto,
 }
 
 #[derive(clap::Args, Debug)]
@@ -348,8 +327,8 @@ fn settings(c: &Common) -> Settings {
         tolerance: 2,
         jobs: c.jobs.map_or(cores, |j| j as usize),
         threads_per_job: c.threads_per_job as usize,
-        device: format!("{:?}", c.device).to_lowercase(),
-        precision: format!("{:?}", c.precision).to_lowercase(),
+        device: c.device,
+        precision: c.precision,
         full: false,
         gardens_point: false,
         nordland: false,

@@ -114,7 +114,7 @@ pub struct TimingRun {
     pub stage: Stage,
     /// The experiment whose AUCs go with these times (the latency figure),
     /// and the label there of each timed method (`SeqSLAM` → its label).
-    pub experiment: Option<(String, Vec<(&'static str, String)>)>,
+    pub experiment: Option<(String, Vec<(crate::timing::TimedMethod, String)>)>,
 }
 
 /// The whole plan.

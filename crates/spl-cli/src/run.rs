@@ -21,11 +21,10 @@ pub fn command(
     let threads = s.threads_per_job.to_string();
     let on = Torch {
         weights: &s.weights,
-        precision: &s.precision,
-        device: &s.device,
+        device: s.device,
     };
     let c = match action {
-        Action::Extract { bayer, .. } => extract_cmd(cache, &on, *bayer, dir, &threads)?,
+        Action::Extract { args, .. } => extract_cmd(cache, &on, args, dir, &threads)?,
         Action::Train {
             descriptors,
             positions,
@@ -45,13 +44,17 @@ pub fn command(
             positions,
         } => {
             let inputs = (model.as_path(), query.as_path(), positions.as_deref());
-            localize_cmd(cache, inputs, dir, &s.device, &threads)?
+            localize_cmd(cache, inputs, dir, s.device, &threads)?
         }
         Action::Match {
             args,
             reference,
             query,
-        } => match_cmd(cache, args, (reference, query), dir, &threads)?,
+            positions,
+        } => {
+            let positions = positions.as_ref().map(|(r, q)| (r.as_path(), q.as_path()));
+            match_cmd(cache, args, (reference, query, positions), dir, &threads)?
+        }
         Action::Evaluate { methods, args } => eval_cmd(cache, methods, args, dir)?,
         Action::Pixels { .. } | Action::Timing(_) | Action::TimingSynthetic { .. } => {
             return Ok(None)

@@ -26,10 +26,10 @@ pub struct Settings {
     pub jobs: usize,
     /// libtorch / rayon threads per job.
     pub threads_per_job: usize,
-    /// Device for extraction, training and localisation (`auto`, `cpu`, `cuda`).
-    pub device: String,
-    /// Encoder precision (`fp32`, `bf16`, `auto`), passed to spl-extract as given.
-    pub precision: String,
+    /// Device for extraction, training and localisation.
+    pub device: crate::tools::Device,
+    /// Encoder precision, passed to spl-extract as given.
+    pub precision: crate::tools::Precision,
     /// Also time a synthetic 35,768-frame route.
     pub full: bool,
     /// Gardens Point.
@@ -46,4 +46,32 @@ pub struct Settings {
     pub sweeps: bool,
     /// TWs of the AUC-against-TW figure (empty: not run).
     pub tw_sweep: Vec<usize>,
+}
+
+#[cfg(test)]
+impl Settings {
+    /// Settings of a one-epoch run at TW 10, ±2 frames, on the CPU.
+    pub(crate) fn example() -> Self {
+        Settings {
+            weights: "w.json".into(),
+            tw: 10,
+            gp_epochs: 1,
+            nordland_epochs: 1,
+            nordland_schedule: crate::tools::Schedule::PAPER,
+            large_epochs: 1,
+            tolerance: 2,
+            jobs: 1,
+            threads_per_job: 1,
+            device: crate::tools::Device::Cpu,
+            precision: crate::tools::Precision::Fp32,
+            full: false,
+            gardens_point: false,
+            nordland: false,
+            oxford: false,
+            st_lucia: true,
+            timing: false,
+            sweeps: false,
+            tw_sweep: Vec::new(),
+        }
+    }
 }

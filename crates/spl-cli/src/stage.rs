@@ -54,6 +54,34 @@ pub struct StageRecord {
     pub original_seconds: f64,
 }
 
+/// A file and what identifies its contents: the key of the stage that
+/// wrote it, or the sha256 of a file from outside the cache. Stage keys
+/// name their inputs by `key`, never by path.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Output {
+    pub file: PathBuf,
+    pub key: String,
+}
+
+impl Output {
+    /// A file from outside the cache, with its sha256.
+    pub fn outside(file: PathBuf, sha: &str) -> Self {
+        Output {
+            file,
+            key: sha.to_string(),
+        }
+    }
+
+    /// `name` inside `stage`'s folder, named in keys `<stage key>/<name>`
+    /// (two files of one stage are two inputs).
+    pub fn of(stage: &Stage, name: &str) -> Self {
+        Output {
+            file: stage.path(name),
+            key: format!("{}/{name}", stage.key),
+        }
+    }
+}
+
 /// A stage's folder and key.
 #[derive(Clone, Debug)]
 pub struct Stage {

@@ -9,10 +9,73 @@
 //! [`localize_cmd`] and [`match_cmd`] make the commands that the stages and
 //! the Table VI timing share.
 
-use crate::stage::StageCache;
+use crate::stage::{Output, StageCache};
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+/// Where extraction, training and localisation run (`--device` of the
+/// libtorch tools).
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Device {
+    /// CUDA when the libtorch in use has it and a GPU is visible, else CPU.
+    Auto,
+    /// Always the CPU.
+    Cpu,
+    /// The first CUDA GPU.
+    Cuda,
+}
+
+impl Device {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            Device::Auto => "auto",
+            Device::Cpu => "cpu",
+            Device::Cuda => "cuda",
+        }
+    }
+}
+
+impl std::fmt::Display for Device {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_arg())
+    }
+}
+
+/// The encoder's precision (`spl-extract --precision`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// float32 (default here, so the report's numbers are the same on every machine).
+    Fp32,
+    /// bfloat16 convolutions in the encoder trunk (fast only with AMX, AVX512-BF16 or CUDA;
+    /// spl-extract warns where it is slow).
+    Bf16,
+    /// spl-extract's choice: bf16 on CUDA or a CPU with AMX or AVX512-BF16, fp32 elsewhere. The
+    /// descriptors, and so every number, then depend on the machine; each sidecar records what ran.
+    Auto,
+}
+
+impl Precision {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            Precision::Fp32 => "fp32",
+            Precision::Bf16 => "bf16",
+            Precision::Auto => "auto",
+        }
+    }
+}
+
+impl std::fmt::Display for Precision {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_arg())
+    }
+}
 
 /// The learned architecture (`spl-train --arch`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,7 +122,7 @@ impl LearnedInputs {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Augment {
     /// Gaussian noise on the training positions, σ in `unit`.
-    Noise { sigma: f64, unit: &'static str },
+    Noise { sigma: f64, unit: NoiseUnit },
     /// Training windows resampled at speeds drawn from `[min, max]`.
     Speed { min: f64, max: f64 },
 }
@@ -72,9 +135,130 @@ impl Augment {
                 "--augment-noise".into(),
                 sigma.to_string(),
                 "--augment-unit".into(),
-                unit.to_string(),
+                unit.as_arg().into(),
             ],
             Augment::Speed { min, max } => vec!["--augment-speed".into(), format!("{min},{max}")],
+        }
+    }
+}
+
+/// The Bayer pattern of raw mosaic images (`spl-extract --bayer`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bayer {
+    /// Oxford RobotCar's.
+    Gbrg,
+}
+
+impl Bayer {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            Bayer::Gbrg => "gbrg",
+        }
+    }
+}
+
+/// `spl-extract` options besides the run's weights and device (the image
+/// list and output are the stage's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExtractArgs {
+    /// `--precision`.
+    pub precision: Precision,
+    /// `--bayer` (None: images as stored).
+    pub bayer: Option<Bayer>,
+}
+
+/// How `spl-perturb --unit` reads a noise σ and an offset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoiseUnit {
+    /// Mean inter-frame steps (synthetic positions, whose units mean nothing).
+    Steps,
+    /// The positions' own units (metres).
+    Native,
+}
+
+impl NoiseUnit {
+    /// The option value.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            NoiseUnit::Steps => "steps",
+            NoiseUnit::Native => "native",
+        }
+    }
+
+    /// The unit as an axis label says it.
+    pub fn label(self) -> &'static str {
+        match self {
+            NoiseUnit::Steps => "mean inter-frame steps",
+            NoiseUnit::Native => "m",
+        }
+    }
+}
+
+/// One model of `spl-perturb`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Perturbation {
+    /// `--noise SIGMA --unit UNIT`: independent Gaussian error.
+    Noise { sigma: f64, unit: NoiseUnit },
+    /// `--drift RATE`: an odometry-like random walk.
+    Drift { rate: f64 },
+    /// `--speed RATIO --speed-variation V --speed-period FRAMES`: the
+    /// query resampled at another, varying speed.
+    Speed {
+        ratio: f64,
+        variation: f64,
+        period: usize,
+    },
+}
+
+/// `spl-perturb` options (the query and output are the stage's); no
+/// perturbation: the query as it is, its query map the identity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PerturbArgs {
+    pub perturbation: Option<Perturbation>,
+    /// `--seed`.
+    pub seed: u64,
+}
+
+impl PerturbArgs {
+    /// The query as it is.
+    pub const NONE: PerturbArgs = PerturbArgs {
+        perturbation: None,
+        seed: 0,
+    };
+
+    /// The options, in the order `spl reproduce` has always written them
+    /// (none for the query as it is).
+    pub fn to_args(&self) -> Vec<String> {
+        let seed = || ["--seed".to_string(), self.seed.to_string()];
+        match self.perturbation {
+            None => Vec::new(),
+            Some(Perturbation::Noise { sigma, unit }) => {
+                let mut a = vec!["--unit".to_string(), unit.as_arg().into()];
+                a.extend(seed());
+                a.extend(["--noise".into(), sigma.to_string()]);
+                a
+            }
+            Some(Perturbation::Drift { rate }) => {
+                let mut a = seed().to_vec();
+                a.extend(["--drift".into(), rate.to_string()]);
+                a
+            }
+            Some(Perturbation::Speed {
+                ratio,
+                variation,
+                period,
+            }) => {
+                let mut a = vec![
+                    "--speed-variation".to_string(),
+                    variation.to_string(),
+                    "--speed-period".into(),
+                    period.to_string(),
+                ];
+                a.extend(seed());
+                a.extend(["--speed".into(), ratio.to_string()]);
+                a
+            }
         }
     }
 }
@@ -261,27 +445,66 @@ pub enum MatchArgs {
     Mcn,
     /// VPR (OPR's search, relocalising by hashing when lost), its defaults.
     Vpr,
-    /// The fusion filter, its defaults; `positions`: the reference's and
-    /// the query's positions files (none: descriptors only).
-    Fusion {
-        positions: Option<(PathBuf, PathBuf)>,
-    },
+    /// The fusion filter, its defaults (with the traversals' positions
+    /// when the stage has them as inputs: [`Matcher::reads_positions`]).
+    Fusion,
+}
+
+/// A method of `spl-match` (its subcommand).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Matcher {
+    Pairwise,
+    SeqSlam,
+    Delta,
+    Hmm,
+    Able,
+    Opr,
+    Ism,
+    Mcn,
+    Vpr,
+    Fusion,
+}
+
+impl Matcher {
+    /// The subcommand.
+    pub fn as_arg(self) -> &'static str {
+        match self {
+            Matcher::Pairwise => "pairwise",
+            Matcher::SeqSlam => "seqslam",
+            Matcher::Delta => "delta",
+            Matcher::Hmm => "hmm",
+            Matcher::Able => "able",
+            Matcher::Opr => "opr",
+            Matcher::Ism => "ism",
+            Matcher::Mcn => "mcn",
+            Matcher::Vpr => "vpr",
+            Matcher::Fusion => "fusion",
+        }
+    }
+
+    /// Whether the subcommand takes the traversals' positions
+    /// (`--reference-positions`, `--query-positions`): a stage of a method
+    /// that reads positions gives them, and the planner refuses to give
+    /// them to one that does not.
+    pub fn reads_positions(self) -> bool {
+        matches!(self, Matcher::Fusion)
+    }
 }
 
 impl MatchArgs {
-    /// The `spl-match` subcommand.
-    pub fn method(&self) -> &'static str {
+    /// The `spl-match` method.
+    pub fn method(&self) -> Matcher {
         match self {
-            MatchArgs::Pairwise { .. } => "pairwise",
-            MatchArgs::SeqSlam { .. } => "seqslam",
-            MatchArgs::Delta { .. } => "delta",
-            MatchArgs::Hmm { .. } => "hmm",
-            MatchArgs::Able { .. } => "able",
-            MatchArgs::Opr => "opr",
-            MatchArgs::Ism => "ism",
-            MatchArgs::Mcn => "mcn",
-            MatchArgs::Vpr => "vpr",
-            MatchArgs::Fusion { .. } => "fusion",
+            MatchArgs::Pairwise { .. } => Matcher::Pairwise,
+            MatchArgs::SeqSlam { .. } => Matcher::SeqSlam,
+            MatchArgs::Delta { .. } => Matcher::Delta,
+            MatchArgs::Hmm { .. } => Matcher::Hmm,
+            MatchArgs::Able { .. } => Matcher::Able,
+            MatchArgs::Opr => Matcher::Opr,
+            MatchArgs::Ism => Matcher::Ism,
+            MatchArgs::Mcn => Matcher::Mcn,
+            MatchArgs::Vpr => Matcher::Vpr,
+            MatchArgs::Fusion => Matcher::Fusion,
         }
     }
 
@@ -317,22 +540,9 @@ impl MatchArgs {
             | MatchArgs::Opr
             | MatchArgs::Ism
             | MatchArgs::Vpr
-            | MatchArgs::Fusion { .. } => Ok(()),
+            | MatchArgs::Fusion => Ok(()),
         };
         verdict.map_err(|e| e.to_string())
-    }
-
-    /// The options as a stage key holds them: [`MatchArgs::to_args`]
-    /// without file paths (a stage whose inputs are files puts their
-    /// contents' hashes or stage keys beside these).
-    pub fn key_args(&self) -> Vec<String> {
-        match self {
-            MatchArgs::Fusion { positions } => match positions {
-                Some(_) => vec!["--reference-positions".into(), "--query-positions".into()],
-                None => Vec::new(),
-            },
-            _ => self.to_args(),
-        }
     }
 
     /// The subcommand's options.
@@ -367,16 +577,11 @@ impl MatchArgs {
                 a
             }
             MatchArgs::Able { length } => opt("--length", length.to_string()),
-            MatchArgs::Opr | MatchArgs::Ism | MatchArgs::Mcn | MatchArgs::Vpr => Vec::new(),
-            MatchArgs::Fusion { positions } => match positions {
-                Some((r, q)) => vec![
-                    "--reference-positions".into(),
-                    r.display().to_string(),
-                    "--query-positions".into(),
-                    q.display().to_string(),
-                ],
-                None => Vec::new(),
-            },
+            MatchArgs::Opr
+            | MatchArgs::Ism
+            | MatchArgs::Mcn
+            | MatchArgs::Vpr
+            | MatchArgs::Fusion => Vec::new(),
         }
     }
 }
@@ -477,13 +682,29 @@ pub struct EvalArgs {
     pub weights: String,
     /// Image folders of the strip figure (reference, query); None: no figure.
     pub images: Option<(PathBuf, PathBuf)>,
-    /// `--query-map` of a resampled query.
-    pub query_map: Option<PathBuf>,
+    /// `--query-map` of a resampled query (the `query_map.csv` of a
+    /// perturbation stage, with that stage's key).
+    pub query_map: Option<Output>,
     /// `--note`.
     pub note: Option<String>,
 }
 
 impl EvalArgs {
+    /// The options as a stage key holds them: [`EvalArgs::to_args`] with
+    /// the query map (a file in the cache) named by its stage's key, so
+    /// that the key does not depend on where the cache is.
+    pub fn key_args(&self) -> Vec<String> {
+        let mut a = EvalArgs {
+            query_map: None,
+            ..self.clone()
+        }
+        .to_args();
+        if let Some(m) = &self.query_map {
+            a.extend(["--query-map".into(), m.key.clone()]);
+        }
+        a
+    }
+
     /// The options, in the order `spl reproduce` has always written them.
     pub fn to_args(&self) -> Vec<String> {
         let mut a = self.ground_truth.to_args();
@@ -508,7 +729,7 @@ impl EvalArgs {
             ]);
         }
         if let Some(m) = &self.query_map {
-            a.extend(["--query-map".into(), m.display().to_string()]);
+            a.extend(["--query-map".into(), m.file.display().to_string()]);
         }
         if let Some(n) = &self.note {
             a.extend(["--note".into(), n.clone()]);
@@ -535,7 +756,7 @@ pub fn localize_cmd(
     cache: &StageCache,
     (model, query, positions): (&Path, &Path, Option<&Path>),
     out: &Path,
-    device: &str,
+    device: Device,
     threads: &str,
 ) -> Result<Command> {
     let mut c = Command::new(cache.tool("spl-localize")?);
@@ -545,22 +766,28 @@ pub fn localize_cmd(
     }
     c.arg("--out")
         .arg(out)
-        .args(["--device", device, "--threads", threads, "--force"]);
+        .args(["--device", device.as_arg(), "--threads", threads, "--force"]);
     Ok(c)
 }
 
-/// `spl-match METHOD OPTIONS` on a reference and a query, into `out`.
+/// `spl-match METHOD OPTIONS` on a reference and a query (and their
+/// positions, for a method that reads them), into `out`.
 pub fn match_cmd(
     cache: &StageCache,
     args: &MatchArgs,
-    (reference, query): (&Path, &Path),
+    (reference, query, positions): (&Path, &Path, Option<(&Path, &Path)>),
     out: &Path,
     threads: &str,
 ) -> Result<Command> {
     let mut c = Command::new(cache.tool("spl-match")?);
-    c.arg(args.method())
-        .args(args.to_args())
-        .arg("--reference")
+    c.arg(args.method().as_arg()).args(args.to_args());
+    if let Some((r, q)) = positions {
+        c.arg("--reference-positions")
+            .arg(r)
+            .arg("--query-positions")
+            .arg(q);
+    }
+    c.arg("--reference")
         .arg(reference)
         .arg("--query")
         .arg(query)
@@ -574,8 +801,7 @@ pub fn match_cmd(
 /// precision and the device of the run's settings.
 pub struct Torch<'a> {
     pub weights: &'a Path,
-    pub precision: &'a str,
-    pub device: &'a str,
+    pub device: Device,
 }
 
 /// `spl-extract` of the stage folder's `images.txt` with the run's weights,
@@ -584,7 +810,7 @@ pub struct Torch<'a> {
 pub fn extract_cmd(
     cache: &StageCache,
     on: &Torch,
-    bayer: Option<&str>,
+    args: &ExtractArgs,
     dir: &Path,
     threads: &str,
 ) -> Result<Command> {
@@ -596,10 +822,11 @@ pub fn extract_cmd(
         .arg(dir.join("images.txt"))
         .arg("--out")
         .arg(&out)
-        .args(["--precision", on.precision, "--device", on.device])
+        .args(["--precision", args.precision.as_arg()])
+        .args(["--device", on.device.as_arg()])
         .args(["--threads", threads, "--quiet"]);
-    if let Some(b) = bayer {
-        c.args(["--bayer", b]);
+    if let Some(b) = args.bayer {
+        c.args(["--bayer", b.as_arg()]);
     }
     if out.exists() {
         c.arg("--force");
@@ -627,7 +854,13 @@ pub fn train_cmd(
     c.arg("--out")
         .arg(&out)
         .args(args.to_args())
-        .args(["--device", on.device, "--threads", threads, "--quiet"])
+        .args([
+            "--device",
+            on.device.as_arg(),
+            "--threads",
+            threads,
+            "--quiet",
+        ])
         // Checkpoints often enough that an interrupted run loses little.
         .args(["--checkpoint-every", "10"]);
     if out.join("checkpoint").is_dir() {
@@ -642,7 +875,7 @@ pub fn train_cmd(
 pub fn perturb_cmd(
     cache: &StageCache,
     (descriptors, positions): (&Path, &Path),
-    args: &[String],
+    args: &PerturbArgs,
     dir: &Path,
 ) -> Result<Command> {
     let mut c = Command::new(cache.tool("spl-perturb")?);
@@ -652,7 +885,7 @@ pub fn perturb_cmd(
         .arg(positions)
         .arg("--out")
         .arg(dir)
-        .args(args)
+        .args(args.to_args())
         .arg("--force");
     Ok(c)
 }
@@ -785,7 +1018,7 @@ mod tests {
             resize: Some((64, 32)),
             ds: Some(10),
         };
-        assert_eq!(s.method(), "seqslam");
+        assert_eq!(s.method().as_arg(), "seqslam");
         assert_eq!(s.to_args(), strings(&["--resize", "64x32", "--ds", "10"]));
         let h = MatchArgs::Hmm {
             difference: Some(Distance::Cosine),
@@ -797,11 +1030,11 @@ mod tests {
         );
         assert!(MatchArgs::Opr.to_args().is_empty());
         assert!(MatchArgs::Ism.to_args().is_empty());
-        assert_eq!(MatchArgs::Ism.method(), "ism");
+        assert_eq!(MatchArgs::Ism.method().as_arg(), "ism");
         assert!(MatchArgs::Mcn.to_args().is_empty());
-        assert_eq!(MatchArgs::Mcn.method(), "mcn");
+        assert_eq!(MatchArgs::Mcn.method().as_arg(), "mcn");
         assert!(MatchArgs::Vpr.to_args().is_empty());
-        assert_eq!(MatchArgs::Vpr.method(), "vpr");
+        assert_eq!(MatchArgs::Vpr.method().as_arg(), "vpr");
     }
 
     #[test]
@@ -818,7 +1051,7 @@ mod tests {
             tw: 10,
             weights: "w".into(),
             images: Some(("ri".into(), "qi".into())),
-            query_map: Some("m.csv".into()),
+            query_map: Some(Output::outside("m.csv".into(), "k")),
             note: Some("n".into()),
         };
         let a = e.to_args();

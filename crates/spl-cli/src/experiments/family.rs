@@ -5,17 +5,17 @@
 //! timing). Every dataset file of this folder describes a [`Family`] and
 //! hands it to [`plan`].
 
-use crate::graph::{Action, MethodKind, MethodRef, Output, Phase};
+use crate::graph::{MethodKind, MethodRef, Output, Phase};
 use crate::inputs::TraversalInputs;
 use crate::plan::{Experiment, FrontEnd, PaperDataset, PaperTable, Skipped};
-use crate::planner::Planner;
+use crate::planner::{MatchInputs, Planner};
 use crate::settings::Settings;
 use crate::stage::Stage;
 use crate::tools::{
-    Arch, Distance, EvalArgs, GroundTruth, LearnedInputs, MatchArgs, Schedule, TrainArgs,
+    Arch, Bayer, Distance, EvalArgs, ExtractArgs, GroundTruth, LearnedInputs, MatchArgs, Schedule,
+    TrainArgs,
 };
 use anyhow::{Context, Result};
-use serde_json::json;
 use std::collections::BTreeMap;
 
 /// A learned model trained on every reference of a family.
@@ -104,7 +104,7 @@ pub(crate) fn fusion_methods(front: &str) -> Vec<Classical> {
     vec![
         Classical {
             label: "Fusion",
-            args: MatchArgs::Fusion { positions: None },
+            args: MatchArgs::Fusion,
             on: MatchOn::Descriptors,
             description: format!("{fused}; {front} and the query's positions"),
             in_sweeps: false,
@@ -113,7 +113,7 @@ pub(crate) fn fusion_methods(front: &str) -> Vec<Classical> {
         },
         Classical {
             label: "Fusion-descriptors-only",
-            args: MatchArgs::Fusion { positions: None },
+            args: MatchArgs::Fusion,
             on: MatchOn::Descriptors,
             description: format!("{fused}; {front} only"),
             in_sweeps: true,
@@ -159,7 +159,7 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
 pub(crate) enum Source {
     /// `spl-extract` (VGG16-NetVLAD, the run's weights) on every traversal;
     /// `bayer`: the Bayer pattern of raw mosaic images (Oxford RobotCar).
-    Cnn { bayer: Option<&'static str> },
+    Cnn { bayer: Option<Bayer> },
     /// Pixel descriptors of every traversal in one in-process stage;
     /// `line`: what they are, for the report.
     Pixels { line: String },
@@ -328,21 +328,14 @@ fn descriptors(
     match &f.source {
         Source::Cnn { bayer } => {
             let w = p.weights()?;
-            let manifest_sha = p.cache.file_sha(&s.weights)?;
+            let args = ExtractArgs {
+                precision: s.precision,
+                bayer: *bayer,
+            };
             for (t, inp) in &f.traversals {
-                let mut key = json!({"tool": p.tools.extract, "weights": w.sha256, "manifest": manifest_sha,
-                       "images": inp.images_sha, "precision": s.precision, "resize": "exact", "size": 224});
-                // Only when set: the keys of images read as stored stay as they were.
-                if let Some(b) = bayer {
-                    key["bayer"] = json!(b);
-                }
-                let st = p.cache.stage(&format!("extract-{}-{t}", f.tag), key);
-                let action = Action::Extract {
-                    images: inp.images.clone(),
-                    bayer: *bayer,
-                };
-                p.push(&st, action, Phase::Descriptors, inp.images.len() as f64);
-                out.insert(t.clone(), Output::of(&st, "descriptors.npy"));
+                let name = format!("extract-{}-{t}", f.tag);
+                let images = (inp.images.as_slice(), inp.images_sha.as_str());
+                out.insert(t.clone(), p.extract(&name, images, args)?);
             }
             let line = format!(
                 "VGG16-NetVLAD, weights {}, 224×224, {}{}",
@@ -351,24 +344,19 @@ fn descriptors(
                 bayer
                     .map(|b| format!(
                         " (raw Bayer {} images demosaiced bilinearly at full resolution)",
-                        b.to_uppercase()
+                        b.as_arg().to_uppercase()
                     ))
                     .unwrap_or_default()
             );
             Ok((out, FrontEnd { line, cnn: true }, w.line()))
         }
         Source::Pixels { line } => {
-            let mut key = json!({"version": crate::pixels::VERSION});
-            for (t, inp) in &f.traversals {
-                key[t.as_str()] = json!(inp.images_sha);
-            }
-            let st = p.cache.stage(&format!("pixels-{}", f.tag), key);
-            let lists = f
+            let lists: Vec<_> = f
                 .traversals
                 .iter()
-                .map(|(t, inp)| (inp.images.clone(), format!("{t}.npy")))
+                .map(|(t, inp)| (t.as_str(), inp.images.as_slice(), inp.images_sha.as_str()))
                 .collect();
-            p.push(&st, Action::Pixels { lists }, Phase::Descriptors, 5.0);
+            let st = p.pixels(&format!("pixels-{}", f.tag), &lists);
             for (t, _) in &f.traversals {
                 out.insert(t.clone(), Output::of(&st, &format!("{t}.npy")));
             }
@@ -381,11 +369,13 @@ fn descriptors(
     }
 }
 
+/// A traversal's descriptors and inputs.
+type Side<'b> = (&'b Output, &'b TraversalInputs);
+
 /// Plans a [`Family`] (see there).
 pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
-    let s = p.s;
     let (desc, front, weights_line) = descriptors(p, f)?;
-    let traversal = |t: &str| -> Result<(&Output, &TraversalInputs)> {
+    let traversal = |t: &str| -> Result<Side> {
         let inp = f
             .traversals
             .iter()
@@ -396,177 +386,219 @@ pub(crate) fn plan(p: &mut Planner, f: &Family) -> Result<()> {
     };
     let mut models = BTreeMap::new();
     for r in &f.references {
-        let (d, inp) = traversal(r)?;
-        if let Err(why) = trains_on(s.tw, inp.images.len()) {
-            p.plan.skipped.push(Skipped {
-                what: format!("The learned models on {} {r}", f.dataset.name()),
-                why,
-            });
-            continue;
-        }
-        for m in &f.models {
-            let mut args = TrainArgs::model(m.arch, m.inputs, s.tw, f.epochs);
-            args.schedule = f.schedule;
-            let cost = f.costs.train(m) * f.epochs as f64 * f.costs.scale(inp);
-            let name = format!("train-{}-{r}-{}", f.tag, m.label.to_lowercase());
-            let st = p.train(&name, d, inp, args, cost);
-            models.insert((r.clone(), m.label.to_string()), st);
-        }
-        for x in f.extra.iter().filter(|x| &x.reference == r) {
-            let name = format!("train-{}-{r}-{}", f.tag, x.label.to_lowercase());
-            let st = p.train(&name, d, inp, x.args.clone(), x.cost);
-            models.insert((r.clone(), x.label.clone()), st);
-        }
+        train_on(p, f, r, traversal(r)?, &mut models);
     }
     for pair in &f.pairs {
-        let id = pair.id.as_str();
-        let (rd, rin) = traversal(&pair.reference)?;
-        let (qd, qin) = traversal(&pair.query)?;
-        if front.cnn {
-            p.note_fitting_on_query(
-                &qin.images_sha,
-                &format!("{} {}", f.dataset.name(), pair.query),
-            );
-        }
-        let scale = f.costs.scale(qin);
-        let mut methods = Vec::new();
-        let reads_positions = |m: &&Model| m.inputs != LearnedInputs::Descriptors;
-        for m in f
-            .models
-            .iter()
-            .filter(|m| !pair.positions_variant || reads_positions(m))
-        {
-            // Not trained: the reference is too short for TW (said above).
-            let Some(model) = models.get(&(pair.reference.clone(), m.label.to_string())) else {
-                continue;
-            };
-            if qin.images.len() < s.tw {
-                p.plan.skipped.push(Skipped {
-                    what: format!("{} on {}", m.label, pair.title),
-                    why: format!(
-                        "the query has {} frames, fewer than TW = {} (`--tw`), so no window of it can be scored; a smaller --tw runs it",
-                        qin.images.len(),
-                        s.tw
-                    ),
-                });
-                continue;
-            }
-            let name = format!("localize-{id}-{}", m.label.to_lowercase());
-            let st = p.localize(&name, model, qd, qin, f.costs.localize * scale);
-            methods.push(MethodRef {
-                label: m.label.to_string(),
-                dir: st.dir.clone(),
-                description: (f.describe)(s, pair, m),
-                kind: m.kind(),
-            });
-        }
-        let mut classical = Vec::new();
-        for c in f
-            .classical
-            .iter()
-            .filter(|c| !pair.positions_variant || c.reads_positions)
-        {
-            let (mut upstream, inputs) = match c.on {
-                MatchOn::Images => (
-                    json!([rin.images_sha, qin.images_sha]),
-                    (rin.image_dir.clone(), qin.image_dir.clone()),
-                ),
-                // One stage may have written both (pixels): its key once.
-                MatchOn::Descriptors if rd.key == qd.key => {
-                    (json!([rd.key]), (rd.file.clone(), qd.file.clone()))
-                }
-                MatchOn::Descriptors => {
-                    (json!([rd.key, qd.key]), (rd.file.clone(), qd.file.clone()))
-                }
-            };
-            if let Err(why) = c.args.runs_on(rin.images.len(), qin.images.len()) {
-                p.plan.skipped.push(Skipped {
-                    what: format!("{} on {}", c.label, pair.title),
-                    why: format!("{}{why}", tw_origin(&c.args, s.tw)),
-                });
-                continue;
-            }
-            let mut args = c.args.clone();
-            if c.reads_positions {
-                // Both traversals need positions; without them the row is left out.
-                let (Ok(rp), Ok(qp)) = (
-                    rin.positions_file("the fusion filter"),
-                    qin.positions_file("the fusion filter"),
-                ) else {
-                    continue;
-                };
-                args = MatchArgs::Fusion {
-                    positions: Some((rp.path.clone(), qp.path.clone())),
-                };
-                upstream = json!({"descriptors": upstream, "positions": [rp.sha, qp.sha]});
-            }
-            let name = format!("match-{id}-{}", c.label.to_lowercase());
-            let cost = f.costs.classical * scale;
-            let st = p.classical(&name, args.clone(), upstream, inputs, cost);
-            let m = MethodRef {
-                label: c.label.into(),
-                dir: st.dir.clone(),
-                description: c.description.clone(),
-                kind: MethodKind::Classical(args.method()),
-            };
+        let sides = (traversal(&pair.reference)?, traversal(&pair.query)?);
+        plan_pair(p, f, pair, sides, (&front, &weights_line), &models)?;
+    }
+    Ok(())
+}
+
+/// Plans the family's learned models (and its extra ones) on reference `r`.
+fn train_on(
+    p: &mut Planner,
+    f: &Family,
+    r: &str,
+    (d, inp): Side,
+    models: &mut BTreeMap<(String, String), Stage>,
+) {
+    let s = p.s;
+    if let Err(why) = trains_on(s.tw, inp.images.len()) {
+        p.plan.skipped.push(Skipped {
+            what: format!("The learned models on {} {r}", f.dataset.name()),
+            why,
+        });
+        return;
+    }
+    let positions = inp.positions_input();
+    for m in &f.models {
+        let mut args = TrainArgs::model(m.arch, m.inputs, s.tw, f.epochs);
+        args.schedule = f.schedule;
+        let cost = f.costs.train(m) * f.epochs as f64 * f.costs.scale(inp);
+        let name = format!("train-{}-{r}-{}", f.tag, m.label.to_lowercase());
+        let st = p.train(&name, d, positions.as_ref(), args, cost);
+        models.insert((r.to_string(), m.label.to_string()), st);
+    }
+    for x in f.extra.iter().filter(|x| x.reference == r) {
+        let name = format!("train-{}-{r}-{}", f.tag, x.label.to_lowercase());
+        let st = p.train(&name, d, positions.as_ref(), x.args.clone(), x.cost);
+        models.insert((r.to_string(), x.label.clone()), st);
+    }
+}
+
+/// Plans one pair of a family: its learned and classical methods, their
+/// evaluation, the pair's hook and the experiment the report reads.
+fn plan_pair(
+    p: &mut Planner,
+    f: &Family,
+    pair: &PairSpec,
+    ((rd, rin), (qd, qin)): (Side, Side),
+    (front, weights_line): (&FrontEnd, &str),
+    models: &BTreeMap<(String, String), Stage>,
+) -> Result<()> {
+    let s = p.s;
+    let id = pair.id.as_str();
+    if front.cnn {
+        p.note_fitting_on_query(
+            &qin.images_sha,
+            &format!("{} {}", f.dataset.name(), pair.query),
+        );
+    }
+    let mut methods = learned_methods(p, f, pair, (qd, qin), models);
+    let mut classical = Vec::new();
+    for c in f
+        .classical
+        .iter()
+        .filter(|c| !pair.positions_variant || c.reads_positions)
+    {
+        if let Some(m) = classical_method(p, f, pair, c, ((rd, rin), (qd, qin)))? {
             methods.push(m.clone());
             classical.push((c, m));
         }
-        let ground_truth = match &f.truth {
-            Truth::Metres(metres) => GroundTruth::Metres {
-                metres: *metres,
-                reference_positions: rin.positions_file("ground truth by position")?.path.clone(),
-                query_positions: qin.positions_file("ground truth by position")?.path.clone(),
+    }
+    let ground_truth = match &f.truth {
+        Truth::Metres(metres) => GroundTruth::Metres {
+            metres: *metres,
+            reference_positions: rin.positions_file("ground truth by position")?.path.clone(),
+            query_positions: qin.positions_file("ground truth by position")?.path.clone(),
+        },
+        Truth::Frames => GroundTruth::Frames(s.tolerance),
+        Truth::File(gt) => gt.clone(),
+    };
+    let eval_args = EvalArgs {
+        ground_truth: ground_truth.clone(),
+        dataset: f.dataset.key().into(),
+        reference: pair.reference.clone(),
+        query: pair.query.clone(),
+        tw: s.tw,
+        weights: weights_line.to_string(),
+        images: Some((rin.image_dir.clone(), qin.image_dir.clone())),
+        query_map: None,
+        note: None,
+    };
+    let cost = f.costs.evaluate * f.costs.scale(qin);
+    let eval = p.evaluate(&format!("eval-{id}"), &methods, eval_args.clone(), cost);
+    if let Some(hook) = pair.hook {
+        hook(
+            p,
+            &Pairing {
+                pair,
+                reference: (rd, rin),
+                query: (qd, qin),
+                methods: &methods,
+                classical: classical.iter().map(|(c, m)| (*c, m)).collect(),
+                eval: &eval_args,
+                models,
             },
-            Truth::Frames => GroundTruth::Frames(s.tolerance),
-            Truth::File(gt) => gt.clone(),
+        )?;
+    }
+    p.plan.experiments.push(Experiment {
+        id: id.into(),
+        dataset: f.dataset,
+        reference: pair.reference.clone(),
+        query: pair.query.clone(),
+        title: pair.title.clone(),
+        methods,
+        eval,
+        front_end: front.clone(),
+        training: f.training.clone(),
+        ground_truth,
+        tables: pair.tables.clone(),
+    });
+    Ok(())
+}
+
+/// The learned models of `pair` localised on its query (a positions
+/// variant: only those that read positions).
+fn learned_methods(
+    p: &mut Planner,
+    f: &Family,
+    pair: &PairSpec,
+    (qd, qin): Side,
+    models: &BTreeMap<(String, String), Stage>,
+) -> Vec<MethodRef> {
+    let s = p.s;
+    let mut methods = Vec::new();
+    let reads_positions = |m: &&Model| m.inputs != LearnedInputs::Descriptors;
+    for m in f
+        .models
+        .iter()
+        .filter(|m| !pair.positions_variant || reads_positions(m))
+    {
+        // Not trained: the reference is too short for TW (said above).
+        let Some(model) = models.get(&(pair.reference.clone(), m.label.to_string())) else {
+            continue;
         };
-        let eval_args = EvalArgs {
-            ground_truth: ground_truth.clone(),
-            dataset: f.dataset.key().into(),
-            reference: pair.reference.clone(),
-            query: pair.query.clone(),
-            tw: s.tw,
-            weights: weights_line.clone(),
-            images: Some((rin.image_dir.clone(), qin.image_dir.clone())),
-            query_map: None,
-            note: None,
-        };
-        let eval = p.evaluate(
-            &format!("eval-{id}"),
-            &methods,
-            eval_args.clone(),
-            f.costs.evaluate * scale,
-        );
-        if let Some(hook) = pair.hook {
-            hook(
-                p,
-                &Pairing {
-                    pair,
-                    reference: (rd, rin),
-                    query: (qd, qin),
-                    methods: &methods,
-                    classical: classical.iter().map(|(c, m)| (*c, m)).collect(),
-                    eval: &eval_args,
-                    models: &models,
-                },
-            )?;
+        if qin.images.len() < s.tw {
+            p.plan.skipped.push(Skipped {
+                what: format!("{} on {}", m.label, pair.title),
+                why: format!(
+                    "the query has {} frames, fewer than TW = {} (`--tw`), so no window of it can be scored; a smaller --tw runs it",
+                    qin.images.len(),
+                    s.tw
+                ),
+            });
+            continue;
         }
-        p.plan.experiments.push(Experiment {
-            id: id.into(),
-            dataset: f.dataset,
-            reference: pair.reference.clone(),
-            query: pair.query.clone(),
-            title: pair.title.clone(),
-            methods,
-            eval,
-            front_end: front.clone(),
-            training: f.training.clone(),
-            ground_truth,
-            tables: pair.tables.clone(),
+        let name = format!("localize-{}-{}", pair.id, m.label.to_lowercase());
+        let cost = f.costs.localize * f.costs.scale(qin);
+        let positions = qin.positions_input();
+        let st = p.localize(&name, model, qd, positions.as_ref(), cost);
+        methods.push(MethodRef {
+            label: m.label.to_string(),
+            dir: st.dir.clone(),
+            description: (f.describe)(s, pair, m),
+            kind: m.kind(),
         });
     }
-    Ok(())
+    methods
+}
+
+/// Plans classical method `c` on `pair`; `None` (said in the plan's
+/// skipped list, or silently for a method that reads positions on a pair
+/// without them) when it cannot run.
+fn classical_method(
+    p: &mut Planner,
+    f: &Family,
+    pair: &PairSpec,
+    c: &Classical,
+    ((rd, rin), (qd, qin)): (Side, Side),
+) -> Result<Option<MethodRef>> {
+    if let Err(why) = c.args.runs_on(rin.images.len(), qin.images.len()) {
+        p.plan.skipped.push(Skipped {
+            what: format!("{} on {}", c.label, pair.title),
+            why: format!("{}{why}", tw_origin(&c.args, p.s.tw)),
+        });
+        return Ok(None);
+    }
+    let (reference, query) = match c.on {
+        MatchOn::Images => (rin.images_input(), qin.images_input()),
+        MatchOn::Descriptors => (rd.clone(), qd.clone()),
+    };
+    let positions = match c.reads_positions {
+        // Both traversals need positions; without them the row is left out.
+        true => match (rin.positions_input(), qin.positions_input()) {
+            (Some(r), Some(q)) => Some((r, q)),
+            _ => return Ok(None),
+        },
+        false => None,
+    };
+    let inputs = MatchInputs {
+        reference,
+        query,
+        positions,
+    };
+    let name = format!("match-{}-{}", pair.id, c.label.to_lowercase());
+    let cost = f.costs.classical * f.costs.scale(qin);
+    let phase = Phase::TrainingAndClassical;
+    let st = p.classical(&name, c.args.clone(), inputs, (phase, cost))?;
+    Ok(Some(MethodRef {
+        label: c.label.into(),
+        dir: st.dir.clone(),
+        description: c.description.clone(),
+        kind: MethodKind::Classical(c.args.method()),
+    }))
 }
 
 /// Whether the learned models can train on a reference of `frames` frames
@@ -596,88 +628,6 @@ fn tw_origin(args: &MatchArgs, tw: usize) -> String {
     } else {
         String::new()
     }
-}
-
-/// Plans the query-perturbation sweeps of a pair: `learned` models against
-/// the pair's classical methods marked `in_sweeps`, at the levels of `kinds`.
-pub(crate) fn plan_sweeps(
-    p: &mut Planner,
-    c: &Pairing,
-    title: String,
-    learned: Vec<crate::sweep::Learned>,
-    kinds: Vec<crate::sweep::Kind>,
-) -> Result<()> {
-    let positions = c.query.1.positions_file("the query-perturbation sweeps")?;
-    let reference_positions = c
-        .reference
-        .1
-        .positions_file("the query-perturbation sweeps")?;
-    let base = crate::sweep::Base {
-        id: c.pair.id.clone(),
-        title,
-        query: c.query.0.clone(),
-        positions: (positions.path.clone(), positions.sha.clone()),
-        reference_positions: (
-            reference_positions.path.clone(),
-            reference_positions.sha.clone(),
-        ),
-        learned,
-        classical_fixed: sweep_fixed(c),
-        classical_speed: sweep_resampled(c),
-        fusion: sweep_fusion(c),
-        eval_args: c.eval.clone(),
-        kinds,
-    };
-    let (st, sw) = crate::sweep::plan(p.cache, &p.tools, &base);
-    p.plan.stages.extend(st);
-    p.plan.sweeps.extend(sw);
-    Ok(())
-}
-
-/// The methods that read positions, re-run at every level of the sweeps
-/// with the level's positions (the sweep fills them in).
-fn sweep_fusion(c: &Pairing) -> Vec<crate::sweep::Classical> {
-    c.classical
-        .iter()
-        .filter(|(spec, _)| spec.reads_positions)
-        .map(|(spec, _)| crate::sweep::Classical {
-            label: spec.label.into(),
-            args: spec.args.clone(),
-            reference: c.reference.0.clone(),
-            description: format!("{}, with the level's positions", spec.description),
-        })
-        .collect()
-}
-
-/// The experiment's classical methods that stand for every level of the
-/// sweeps that leave the descriptors alone (noise, drift).
-fn sweep_fixed(c: &Pairing) -> Vec<MethodRef> {
-    c.classical
-        .iter()
-        .filter(|(spec, _)| spec.in_sweeps && !spec.reads_positions)
-        .map(|(_, m)| (*m).clone())
-        .collect()
-}
-
-/// The experiment's classical methods in the sweeps, to re-run on each
-/// resampled query (on descriptors: a resampled query has no image folder).
-fn sweep_resampled(c: &Pairing) -> Vec<crate::sweep::Classical> {
-    c.classical
-        .iter()
-        .filter(|(spec, _)| spec.in_sweeps && !spec.reads_positions)
-        .map(|(spec, _)| crate::sweep::Classical {
-            label: spec.label.into(),
-            args: match spec.on {
-                MatchOn::Descriptors => spec.args.clone(),
-                MatchOn::Images => spec
-                    .on_resampled
-                    .clone()
-                    .expect("a method on images in the sweeps says how it runs on descriptors"),
-            },
-            reference: c.reference.0.clone(),
-            description: format!("{}, on the resampled query", spec.description),
-        })
-        .collect()
 }
 
 #[cfg(test)]
@@ -732,7 +682,7 @@ mod tests {
                 ] {
                     let (r, q) = (descriptors(nr, 0), descriptors(nq, 1));
                     let out = tmp.path().join("out");
-                    let o = match_cmd(&cache, &c.args, (&r, &q), &out, "1")
+                    let o = match_cmd(&cache, &c.args, (&r, &q, None), &out, "1")
                         .unwrap()
                         .output()
                         .unwrap();

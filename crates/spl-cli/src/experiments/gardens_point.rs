@@ -5,14 +5,14 @@
 
 use super::dataset::DatasetPlan;
 use super::family::{self, ExtraModel, Family, PairSpec, Pairing, MODELS};
-use crate::graph::{Action, MethodKind, Phase};
+use super::sweeps;
+use crate::graph::{MethodKind, MethodRef};
 use crate::inputs::{load, prepare};
 use crate::plan::{PaperDataset, PaperTable, Skipped};
 use crate::planner::Planner;
 use crate::sweep;
-use crate::tools::{Arch, Augment, LearnedInputs, TrainArgs};
+use crate::tools::{Arch, Augment, EvalArgs, LearnedInputs, NoiseUnit, TrainArgs};
 use anyhow::Result;
-use serde_json::json;
 use std::path::Path;
 
 /// The dataset's entry in [`super::DATASETS`].
@@ -36,7 +36,7 @@ fn robust() -> [(&'static str, Augment); 2] {
             "SPL-noise-aug",
             Augment::Noise {
                 sigma: 2.0,
-                unit: "steps",
+                unit: NoiseUnit::Steps,
             },
         ),
         ("SPL-speed-aug", Augment::Speed { min: 0.5, max: 2.0 }),
@@ -117,7 +117,7 @@ fn extras(p: &mut Planner, c: &Pairing) -> Result<()> {
         tw_figure(p, c);
     }
     if p.s.sweeps {
-        sweeps(p, c)?;
+        plan_sweeps(p, c)?;
     }
     Ok(())
 }
@@ -139,20 +139,25 @@ fn tw_figure(p: &mut Planner, c: &Pairing) {
             };
             let tag = format!("{}-tw{tw}", label.to_lowercase());
             let cost = s.gp_epochs as f64 * tw as f64 / 10.0;
-            let tst = p.train(&format!("train-gp-{r}-{tag}"), rd, rin, targs, cost);
-            let lst = p.localize(&format!("localize-{id}-{tag}"), &tst, qd, qin, 1.0);
-            let mut eargs = c.eval.clone();
-            eargs.images = None;
-            eargs.tw = tw;
-            let est = p.cache.stage(
-                &format!("eval-{id}-{tag}"),
-                json!({"tool": p.tools.eval, "method": lst.key, "label": label, "args": eargs.to_args()}),
-            );
-            let action = Action::Evaluate {
-                methods: vec![(label.to_string(), lst.dir.clone())],
-                args: eargs,
+            let (rp, qp) = (rin.positions_input(), qin.positions_input());
+            let tst = p.train(&format!("train-gp-{r}-{tag}"), rd, rp.as_ref(), targs, cost);
+            let lst = p.localize(&format!("localize-{id}-{tag}"), &tst, qd, qp.as_ref(), 1.0);
+            let method = MethodRef {
+                label: label.to_string(),
+                dir: lst.dir.clone(),
+                description: String::new(),
+                kind: MethodKind::Learned {
+                    arch: Arch::Spl,
+                    inputs,
+                    augmented: false,
+                },
             };
-            p.push(&est, action, Phase::Evaluation, 0.5);
+            let eargs = EvalArgs {
+                images: None,
+                tw,
+                ..c.eval.clone()
+            };
+            let est = p.evaluate(&format!("eval-{id}-{tag}"), &[method], eargs, 0.5);
             p.plan.tw_points.push((label.to_string(), tw, est));
         }
     }
@@ -160,13 +165,13 @@ fn tw_figure(p: &mut Planner, c: &Pairing) {
 
 /// The query-perturbation sweeps: the learned models (with the
 /// robustness-trained ones) against the classical methods.
-fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
+fn plan_sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     let s = p.s;
     let r = c.pair.reference.as_str();
     let model = |label: &str| c.models[&(r.to_string(), label.to_string())].clone();
-    let mut learned: Vec<sweep::Learned> = MODELS
+    let mut learned: Vec<sweeps::Learned> = MODELS
         .iter()
-        .map(|m| sweep::Learned {
+        .map(|m| sweeps::Learned {
             label: m.label.to_string(),
             train: model(m.label),
             description: format!("trained on {r} ({}), TW {}", m.inputs.as_arg(), s.tw),
@@ -174,7 +179,7 @@ fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
         })
         .collect();
     for (label, aug) in robust() {
-        learned.push(sweep::Learned {
+        learned.push(sweeps::Learned {
             label: label.to_string(),
             train: model(label),
             description: format!(
@@ -190,10 +195,10 @@ fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
         });
     }
     let kinds = sweep::kinds(
-        "steps",
+        NoiseUnit::Steps,
         vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
         sweep::DRIFT_LEVELS.to_vec(),
         sweep::SPEED_LEVELS.to_vec(),
     );
-    family::plan_sweeps(p, c, c.pair.title.clone(), learned, kinds)
+    sweeps::plan_for(p, c, c.pair.title.clone(), learned, kinds)
 }

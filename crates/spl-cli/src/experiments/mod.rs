@@ -18,8 +18,8 @@ mod nordland_gps;
 mod oxford;
 pub mod route;
 mod st_lucia;
+mod sweeps;
 
-use crate::graph::{Action, Phase};
 use crate::plan::{PaperDataset, Plan, Skipped, TimingRun};
 use crate::planner::Planner;
 use crate::settings::Settings;
@@ -27,7 +27,6 @@ use crate::stage::StageCache;
 use crate::tools::ToolHashes;
 use anyhow::{Context, Result};
 use dataset::DatasetPlan;
-use serde_json::json;
 
 /// The datasets, in planning order.
 pub(crate) const DATASETS: [fn() -> DatasetPlan; 5] = [
@@ -158,16 +157,7 @@ fn plan_dataset(p: &mut Planner, d: &DatasetPlan) -> Result<()> {
 
 /// Table VI on a synthetic route of `frames` × `dim` descriptors (`--full`).
 fn timing_synthetic(p: &mut Planner, frames: usize, dim: usize) {
-    let st = p.cache.stage(
-        &format!("timing-synthetic-{frames}"),
-        json!({"tools": [p.tools.train, p.tools.localize, p.tools.matcher], "frames": frames, "dim": dim, "device": p.s.device, "version": 1}),
-    );
-    p.push(
-        &st,
-        Action::TimingSynthetic { frames, dim },
-        Phase::Timing,
-        0.0,
-    );
+    let st = p.timing_synthetic(frames, dim);
     p.plan.timing.push(TimingRun {
         stage: st,
         experiment: None,

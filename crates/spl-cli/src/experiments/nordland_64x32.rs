@@ -8,13 +8,14 @@
 use super::dataset::DatasetPlan;
 use super::family::{self, Classical, Costs, Family, MatchOn, Model, PairSpec, Pairing, Source};
 use super::nordland_gps::{gps_disagreement, synchronised, synchronised_line};
-use crate::graph::{Action, MethodKind, Phase, TimingInputs};
+use super::sweeps;
+use crate::graph::{MethodKind, TimingInputs};
 use crate::inputs::{load, prepare};
 use crate::plan::{PaperDataset, PaperTable, Skipped, TimingRun};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::sweep;
-use crate::tools::{Arch, Distance, MatchArgs};
+use crate::tools::{Arch, Distance, MatchArgs, NoiseUnit};
 use anyhow::{Context, Result};
 use serde_json::json;
 use std::path::Path;
@@ -200,7 +201,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
 /// The sweeps and the Table VI timing.
 fn extras(p: &mut Planner, c: &Pairing) -> Result<()> {
     if p.s.sweeps {
-        sweeps(p, c)?;
+        plan_sweeps(p, c)?;
     }
     if p.s.timing {
         timing(p, c)?;
@@ -210,18 +211,20 @@ fn extras(p: &mut Planner, c: &Pairing) -> Result<()> {
 
 /// The query-perturbation sweeps on the real GPS: the learned models but BL
 /// against the classical methods.
-fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
+fn plan_sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     let r = &c.pair.reference;
     let learned = c
         .methods
         .iter()
         .filter_map(|m| match m.kind {
-            MethodKind::Learned { arch, .. } if arch != Arch::DeepSeqSlam => Some(sweep::Learned {
-                label: m.label.clone(),
-                train: c.models[&(r.clone(), m.label.clone())].clone(),
-                description: m.description.clone(),
-                kind: m.kind,
-            }),
+            MethodKind::Learned { arch, .. } if arch != Arch::DeepSeqSlam => {
+                Some(sweeps::Learned {
+                    label: m.label.clone(),
+                    train: c.models[&(r.clone(), m.label.clone())].clone(),
+                    description: m.description.clone(),
+                    kind: m.kind,
+                })
+            }
             _ => None,
         })
         .collect();
@@ -230,12 +233,12 @@ fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     // on Gardens Point: each Nordland localisation scores 3,576 × 3,567
     // places.
     let kinds = sweep::kinds(
-        "native",
+        NoiseUnit::Native,
         vec![0.0, 5.0, 20.0, 100.0, 500.0],
         vec![0.0, 0.5, 2.0],
         vec![0.5, 1.0, 2.0],
     );
-    family::plan_sweeps(
+    sweeps::plan_for(
         p,
         c,
         "Nordland 0.1 fps summer→winter".into(),
@@ -247,18 +250,14 @@ fn sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
 /// Table VI on this pair: SPL, SeqSLAM on the image folders, Delta
 /// Descriptors and the fusion filter, each alone with every core.
 fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
-    let s = p.s;
     let Some(model) = c.models.get(&(c.pair.reference.clone(), "SPL".into())) else {
         return Ok(());
     };
     let ((rd, rin), (qd, qin)) = (c.reference, c.query);
     let frames = rin.images.len();
-    let st = p.cache.stage(
-        &format!("timing-nordland-{frames}"),
-        json!({"tools": [p.tools.localize, p.tools.matcher], "model": model.key, "pixels": rd.key,
-               "images": [rin.images_sha, qin.images_sha], "device": s.device}),
-    );
-    let action = Action::Timing(Box::new(TimingInputs {
+    let inputs = json!({"model": model.key, "descriptors": [rd.key, qd.key],
+        "images": [rin.images_sha, qin.images_sha]});
+    let timing = TimingInputs {
         model: model.path("run"),
         query_descriptors: qd.file.clone(),
         query_positions: qin.positions_file("Table VI timing")?.path.clone(),
@@ -274,13 +273,14 @@ fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
             "Nordland 64×32 summer→winter, {} frames (real)",
             thousands(frames)
         ),
-    }));
-    p.push(&st, action, Phase::Timing, 0.0);
+    };
+    let st = p.timing(&format!("timing-nordland-{frames}"), timing, inputs);
+    use crate::timing::TimedMethod;
     let labels = vec![
-        ("SPL", "SPL".to_string()),
-        ("SeqSLAM", "SeqSLAM-SAD-pixels".to_string()),
-        ("DD", "DD".to_string()),
-        ("Fusion", "Fusion".to_string()),
+        (TimedMethod::Spl, "SPL".to_string()),
+        (TimedMethod::SeqSlam, "SeqSLAM-SAD-pixels".to_string()),
+        (TimedMethod::Dd, "DD".to_string()),
+        (TimedMethod::Fusion, "Fusion".to_string()),
     ];
     p.plan.timing.push(TimingRun {
         stage: st,

@@ -106,7 +106,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
         .collect();
     let f = Family {
         source: Source::Cnn {
-            bayer: Some("gbrg"),
+            bayer: Some(crate::tools::Bayer::Gbrg),
         },
         ..Family::cnn(
             "oxford",

@@ -4,6 +4,7 @@
 use super::draw::{self, Chart, Failure, Figure};
 use super::format::{copy_figure, method, Evaluated, Timed};
 use crate::graph::MethodKind;
+use crate::tools::Device;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -103,14 +104,14 @@ fn latency_points(all: &[Evaluated], timings: &[Timed]) -> Vec<String> {
         let Some((_, r)) = all.iter().find(|(e, _)| &e.id == id) else {
             continue;
         };
-        for row in v["rows"].as_array().into_iter().flatten() {
-            if row["device"] != "cpu" {
+        for row in &v.rows {
+            if row.device != Device::Cpu {
                 continue;
             }
-            let Some((_, label)) = labels.iter().find(|(m, _)| row["method"] == *m) else {
+            let Some((_, label)) = labels.iter().find(|(m, _)| row.method == *m) else {
                 continue;
             };
-            if let (Some(m), Some(sec)) = (method(r, label), row["seconds"].as_f64()) {
+            if let (Some(m), Some(sec)) = (method(r, label), row.seconds) {
                 points.push(format!("{label},{sec},{}", m.auc));
             }
         }
@@ -173,18 +174,18 @@ mod tests {
             stage: cache.stage(name, json!({})),
             experiment,
         };
-        let labels = vec![("SPL", "SPL".to_string())];
+        let labels = vec![(crate::timing::TimedMethod::Spl, "SPL".to_string())];
         vec![
             (
                 run(
                     "timing-nordland-3576",
                     Some(("nordland-summer-winter".into(), labels)),
                 ),
-                json!({ "rows": [{ "method": "SPL", "frames": 3576, "device": "cpu", "seconds": spl_seconds }]}),
+                serde_json::from_value(json!({ "rows": [{ "method": "SPL", "frames": 3576, "device": "cpu", "seconds": spl_seconds }]})).unwrap(),
             ),
             (
                 run("timing-synthetic-35768", None),
-                json!({ "rows": [{ "method": "SPL", "frames": 35768, "device": "cpu", "seconds": 60.0 }]}),
+                serde_json::from_value(json!({ "rows": [{ "method": "SPL", "frames": 35768, "device": "cpu", "seconds": 60.0 }]})).unwrap(),
             ),
         ]
     }
@@ -269,7 +270,7 @@ mod tests {
         let mut o = String::new();
         let mut failed = Vec::new();
         let mut no_rows = timings(1.0);
-        no_rows[0].1 = json!({ "rows": [] });
+        no_rows[0].1 = serde_json::from_value(json!({ "rows": [] })).unwrap();
         latency(
             &mut o,
             2,

@@ -64,7 +64,7 @@ pub(super) fn experiment_with_methods() -> Experiment {
             label: "Pairwise".into(),
             dir: "/nonexistent/pairwise".into(),
             description: String::new(),
-            kind: MethodKind::Classical("pairwise"),
+            kind: MethodKind::Classical(crate::tools::Matcher::Pairwise),
         },
     ];
     e
@@ -75,7 +75,13 @@ pub(super) fn sweep(learned: &[(&str, MethodKind)]) -> Sweep {
     Sweep {
         id: "x".into(),
         title: "X".into(),
-        kind: crate::sweep::kinds("steps", vec![0.0], vec![0.0], vec![1.0]).remove(0),
+        kind: crate::sweep::kinds(
+            crate::tools::NoiseUnit::Steps,
+            vec![0.0],
+            vec![0.0],
+            vec![1.0],
+        )
+        .remove(0),
         points: Vec::new(),
         classical: Vec::new(),
         learned: learned.iter().map(|(l, k)| (l.to_string(), *k)).collect(),
@@ -85,27 +91,7 @@ pub(super) fn sweep(learned: &[(&str, MethodKind)]) -> Sweep {
 
 /// Settings of a one-epoch run at TW 10, ±2 frames.
 pub(super) fn settings() -> Settings {
-    Settings {
-        weights: "w.json".into(),
-        tw: 10,
-        gp_epochs: 1,
-        nordland_epochs: 1,
-        nordland_schedule: crate::tools::Schedule::PAPER,
-        large_epochs: 1,
-        tolerance: 2,
-        jobs: 1,
-        threads_per_job: 1,
-        device: "cpu".into(),
-        precision: "fp32".into(),
-        full: false,
-        gardens_point: false,
-        nordland: false,
-        oxford: false,
-        st_lucia: true,
-        timing: false,
-        sweeps: false,
-        tw_sweep: Vec::new(),
-    }
+    Settings::example()
 }
 
 /// An evaluation of up to three methods on 10 reference and 10 query

@@ -4,7 +4,7 @@
 
 use super::select;
 use crate::plan::{Experiment, Plan, TimingRun};
-use serde_json::Value;
+use crate::timing::TimingFile;
 use spl_eval::paper::{self, Metric};
 use spl_eval::{MethodResult, Report, SweepPoint, Tolerance};
 use std::path::Path;
@@ -114,16 +114,15 @@ pub(super) fn timings(plan: &Plan) -> Vec<Timed> {
     plan.timing
         .iter()
         .filter_map(|t| {
-            std::fs::read(t.stage.path("timing.json"))
+            TimingFile::read(&t.stage.path("timing.json"))
                 .ok()
-                .and_then(|b| serde_json::from_slice(&b).ok())
                 .map(|v| (t.clone(), v))
         })
         .collect()
 }
 
 /// A timing stage and its `timing.json`.
-pub(super) type Timed = (TimingRun, Value);
+pub(super) type Timed = (TimingRun, TimingFile);
 
 /// Labels of the main tables: every method but the positions-only ablation
 /// (SPL on descriptors only stands beside the paper's protocol, issue 7).

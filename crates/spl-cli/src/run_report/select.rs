@@ -6,6 +6,7 @@
 use crate::graph::MethodKind;
 use crate::plan::{Experiment, PaperDataset, PaperTable};
 use crate::sweep::Sweep;
+use crate::timing::TimedMethod;
 use crate::tools::{Arch, LearnedInputs};
 
 /// Table III's columns (the plan says which experiments have one).
@@ -86,7 +87,10 @@ pub(super) const ABLATION_COLUMNS: [(&str, MethodKind); 5] = [
         "BL-DeepSeqSLAM",
         learned(Arch::DeepSeqSlam, LearnedInputs::Both),
     ),
-    ("Pairwise", MethodKind::Classical("pairwise")),
+    (
+        "Pairwise",
+        MethodKind::Classical(crate::tools::Matcher::Pairwise),
+    ),
 ];
 
 const fn learned(arch: Arch, inputs: LearnedInputs) -> MethodKind {
@@ -107,14 +111,15 @@ pub(super) fn label_of(e: &Experiment, kind: MethodKind) -> Option<&str> {
 
 /// Table VI's paper column: the paper's deployment time of `method` on its
 /// 3,577-frame Nordland set, or on its 35,768 frames when `frames` > 10,000.
-pub(super) fn paper_deployment_time(method: &str, frames: u64) -> &'static str {
+pub(super) fn paper_deployment_time(method: TimedMethod, frames: usize) -> &'static str {
+    use TimedMethod::{Dd, SeqSlam, Spl};
     match (method, frames > 10_000) {
-        ("SPL", false) => "5.7 s",
-        ("SPL", true) => "1 min",
-        ("SeqSLAM", false) => "57 s",
-        ("SeqSLAM", true) => "70 min",
-        ("DD", false) => "33 s",
-        ("DD", true) => "51 min",
+        (Spl, false) => "5.7 s",
+        (Spl, true) => "1 min",
+        (SeqSlam, false) => "57 s",
+        (SeqSlam, true) => "70 min",
+        (Dd, false) => "33 s",
+        (Dd, true) => "51 min",
         _ => "–",
     }
 }

@@ -2,6 +2,7 @@
 
 use super::format::Timed;
 use super::select;
+use crate::timing::TimedMethod;
 use std::fmt::Write as _;
 
 /// Table VI from the timing stages' `timing.json` (`timings`), the paper's
@@ -19,36 +20,28 @@ pub(super) fn table_vi(o: &mut String, timings: &[Timed]) {
     let _ = writeln!(o, "| Method | frames | device | ours (s) | paper |");
     let _ = writeln!(o, "|---|---:|---|---:|---:|");
     for (_, t) in timings {
-        for r in t["rows"].as_array().into_iter().flatten() {
-            let m = r["method"].as_str().unwrap_or("?");
-            let frames = r["frames"].as_u64().unwrap_or(0);
-            let paper = select::paper_deployment_time(m, frames);
-            let ours = match r["seconds"].as_f64() {
-                Some(v) => format!(
-                    "{v:.2} ({:.1})",
-                    r["process_wall_s"].as_f64().unwrap_or(f64::NAN)
-                ),
-                None => format!("unavailable: {}", r["unavailable"].as_str().unwrap_or("?")),
+        for r in &t.rows {
+            let paper = select::paper_deployment_time(r.method, r.frames);
+            let ours = match r.seconds {
+                Some(v) => format!("{v:.2} ({:.1})", r.process_wall_s.unwrap_or(f64::NAN)),
+                None => format!("unavailable: {}", r.unavailable.as_deref().unwrap_or("?")),
             };
+            let m = serde_json::to_value(r.method).unwrap_or_default();
+            let m = m.as_str().unwrap_or("?");
             let _ = writeln!(
                 o,
-                "| {m} | {frames} | {} | {ours} | {paper} |",
-                r["device"].as_str().unwrap_or("?")
+                "| {m} | {} | {} | {ours} | {paper} |",
+                r.frames, r.device
             );
         }
-        let _ = writeln!(
-            o,
-            "\nData: {}; {} threads.\n",
-            t["data"].as_str().unwrap_or("?"),
-            t["threads"]
-        );
+        let _ = writeln!(o, "\nData: {}; {} threads.\n", t.data, t.threads);
     }
     let _ = writeln!(o, "The paper's 3,577 frames are Nordland at 0.1 fps from frame 1; ours are the mirror's 3,576 (frames 10, 20, …). SeqSLAM here is the pixel front-end (2,048-d), SPL and DD run on 2,048-d pixel descriptors; the paper's SPL and DD ran on 4,096-d NetVLAD descriptors. ISM, VPR and MCN are Table IV methods the paper did not time; they run on the same pixel descriptors.\n");
     let per_frame: Vec<String> = timings
         .iter()
-        .flat_map(|(_, t)| t["rows"].as_array().cloned().unwrap_or_default())
-        .filter(|r| r["method"] == "Fusion")
-        .filter_map(|r| r["ms_per_frame"].as_f64())
+        .flat_map(|(_, t)| &t.rows)
+        .filter(|r| r.method == TimedMethod::Fusion)
+        .filter_map(|r| r.ms_per_frame)
         .map(|ms| format!("{ms:.2} ms"))
         .collect();
     if !per_frame.is_empty() {
@@ -76,7 +69,7 @@ mod tests {
              "ms_per_frame": 2.0, "process_wall_s": 8.0},
         ]});
         let mut o = String::new();
-        table_vi(&mut o, &[(run, t)]);
+        table_vi(&mut o, &[(run, serde_json::from_value(t).unwrap())]);
         assert!(
             o.contains("| Fusion | 3576 | cpu | 7.15 (8.0) | – |"),
             "{o}"
