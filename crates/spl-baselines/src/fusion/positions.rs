@@ -17,7 +17,7 @@ pub(super) struct Positions {
     pub(super) extent: f64,
     /// `moves[d][i] = x_{i+d} − x_i`, for every move `d` of the speed
     /// kernels; `None` where `i + d` is past the last place (the move leaves
-    /// the reference). Filled by [`FusionFilter::new`].
+    /// the reference). Filled by [`Positions::fill_moves`].
     pub(super) moves: Vec<Vec<Option<[f64; 2]>>>,
 }
 
