@@ -1,4 +1,5 @@
-//! Tests of the query position and speed models of `perturb.rs`: noise, drift, offset, speed resampling and their validation.
+//! Tests of the query position and speed models of `perturb.rs`: noise,
+//! drift, offset, speed resampling and their validation.
 
 use super::*;
 use ndarray::Array1;

@@ -1,4 +1,5 @@
-//! Tests of `staging.rs`: claims on an output folder, staged runs swapped in as one unit, recovery after a kill, and run manifests.
+//! Tests of `staging.rs`: claims on an output folder, staged runs swapped in
+//! as one unit, recovery after a kill, and run manifests.
 
 use super::*;
 
