@@ -2,6 +2,10 @@
 //! checks, and the network's memory estimate.
 
 use super::hashing::{set_bits, MAX_BITS};
+// The projections the docs of `McnProjection` link to (those docs are also
+// `spl-match mcn --help`, which shows them as written).
+#[cfg(doc)]
+use super::hashing::{gaussian_projection, hadamard_project};
 use crate::validate;
 use serde::{Deserialize, Serialize};
 use spl_core::Result;
@@ -22,11 +26,11 @@ pub enum McnTies {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum McnProjection {
-    /// A dense `[m × dim]` Gaussian matrix with unit rows ([`gaussian_projection`](super::gaussian_projection)):
+    /// A dense `[m × dim]` Gaussian matrix with unit rows ([`gaussian_projection`]):
     /// the authors' kind of projection, `2·N·dim·m` flops per traversal.
     Gaussian,
     /// Seeded random rotations `H·S₃·H·S₂·H·S₁` by fast Walsh–Hadamard
-    /// transforms ([`hadamard_project`](super::hadamard_project)): unit, mutually orthogonal projections
+    /// transforms ([`hadamard_project`]): unit, mutually orthogonal projections
     /// in `O(N·m·log dim)`, the pseudo-random rotation of Andoni et al.'s
     /// cross-polytope LSH (NeurIPS 2015).
     Hadamard,
