@@ -1,5 +1,6 @@
 //! The error type of `spl-model`.
 
+use crate::train::fingerprint::FieldDifference;
 use std::path::PathBuf;
 
 /// Errors raised while building, training, saving, loading or running a model.
@@ -64,6 +65,17 @@ pub enum Error {
     /// A checkpoint's JSON sidecar that does not parse or does not fit.
     #[error("{path}: {reason}")]
     Checkpoint { path: PathBuf, reason: String },
+    /// A checkpoint written for other inputs or settings than this run's:
+    /// one line per differing field ([`FieldDifference`]).
+    #[error(
+        "{path}: was written for other inputs or settings, so this run cannot resume from it \
+         (pass --force to train anew):{}",
+        resume_lines(.differences)
+    )]
+    OtherSettings {
+        path: PathBuf,
+        differences: Vec<FieldDifference>,
+    },
     /// A refused overwrite.
     #[error(
         "{path} already exists; pass --force to overwrite it (or --resume to continue training)"
@@ -94,4 +106,12 @@ impl Error {
             reason: reason.into(),
         }
     }
+}
+
+/// `\n  --resume: DIFFERENCE` for each difference.
+fn resume_lines(differences: &[FieldDifference]) -> String {
+    differences
+        .iter()
+        .map(|d| format!("\n  --resume: {d}"))
+        .collect()
 }

@@ -3,12 +3,16 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
+use ndarray::Array2;
+use spl_core::record::RunRecord;
 use spl_model::optim::{AdamParams, PlateauParams};
 use spl_model::{
     Arch, Augment, Config, Engine, Inputs, PositionMode, PositionTransform, Preprocess,
     TrainParams, TrainRun,
 };
 use std::path::PathBuf;
+
+mod option_names;
 
 /// Quantity the learning-rate schedule watches.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -177,18 +181,95 @@ fn parse_unit(s: &str) -> std::result::Result<spl_model::augment::Unit, String> 
 
 fn main() {
     let (args, settings) = spl_core::record::parse_args::<Args>();
-    let record = spl_core::record::RunRecord::start("spl-train", env!("CARGO_PKG_VERSION"))
-        .with_settings(settings);
+    let record = RunRecord::start("spl-train", env!("CARGO_PKG_VERSION")).with_settings(settings);
     if let Err(e) = run(args, record) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
+fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
     let (device, rt) = spl_torch::init(a.device, a.threads).map_err(anyhow::Error::msg)?;
     spl_torch::fill_record(&mut run_record, &rt);
     run_record.resolve("threads", rt.threads);
+    let Reference {
+        desc,
+        row_frames,
+        pos,
+    } = read_reference(&a)?;
+    let (inputs, inputs_name, mode) = network_inputs(&a, pos.is_some())?;
+    let transform =
+        PositionTransform::fit(mode, a.position_weight, pos.as_ref().map(|p| p.view()))?;
+    let config = Config {
+        arch: a.arch,
+        inputs,
+        descriptor_dim: desc.ncols(),
+        hidden: a.hidden,
+        n_places: 0,
+    };
+    let params = train_params(&a);
+    // run.json's "record" was `{"command", "inputs"}`; it is now the run
+    // record (`spl_core::record`), with "inputs" kept beside its fields.
+    run_record.resolve("network_inputs", inputs_name.as_str());
+    run_record.resolve("position_mode", mode);
+    run_record.resolve("params", &params);
+    let mut record = run_record.to_value();
+    record["inputs"] = input_files(&a)?;
+    let job = TrainRun {
+        config,
+        params,
+        preprocess: Preprocess {
+            l2_normalize: !a.no_l2_normalize,
+            positions: transform,
+        },
+        out: a.out.clone(),
+        force: a.force,
+        resume: a.resume,
+        record,
+        reference_row_frames: row_frames,
+    };
+    let bar = progress_bar(&a);
+    let meta = job
+        .run(
+            desc.view(),
+            pos.as_ref().map(|p| p.view()),
+            &rt,
+            device,
+            |e, _| {
+                bar.set_position(e.epoch);
+                bar.set_message(format!(
+                    "loss {:.4} top-1 {:.3} lr {:.0e} ({:.2} s/epoch)",
+                    e.loss, e.top1, e.lr, e.seconds
+                ));
+            },
+        )
+        .map_err(option_names::name_options)?;
+    bar.finish();
+    eprintln!(
+        "trained {} epochs on {} frames ({} places); model in {}",
+        meta.epochs_done,
+        meta.reference_frames,
+        meta.config.n_places,
+        a.out.join("model.json").display()
+    );
+    if let Some(f) = &meta.fit {
+        eprintln!("{}", describe_fit(f));
+    }
+    Ok(())
+}
+
+/// The reference traversal as read from --reference and --positions.
+struct Reference {
+    /// Descriptors, one row per usable image.
+    desc: Array2<f32>,
+    /// Each row's original frame (from the sidecar), when rows are not frames.
+    row_frames: Option<Vec<usize>>,
+    /// The positions of the rows, when given.
+    pos: Option<Array2<f32>>,
+}
+
+/// Reads the reference descriptors, their rows' frames and their positions.
+fn read_reference(a: &Args) -> Result<Reference> {
     let desc = spl_core::npy::read_f32_2d(&a.reference)
         .with_context(|| format!("reading {}", a.reference.display()))?;
     // Rows are not frames when spl-extract --skip-bad left images out: the
@@ -209,6 +290,16 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
             .map_err(anyhow::Error::from)
         })
         .transpose()?;
+    Ok(Reference {
+        desc,
+        row_frames,
+        pos,
+    })
+}
+
+/// What the network sees (with its `--inputs` name) and the position
+/// transform it gets, checked against --position-mode and --positions.
+fn network_inputs(a: &Args, has_positions: bool) -> Result<(Inputs, String, PositionMode)> {
     // `--position-mode none` alone means a network without positions.
     let inputs = a.inputs.unwrap_or(match a.position_mode {
         PositionMode::None => Inputs::Descriptors,
@@ -223,7 +314,7 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
              --inputs descriptors (or leave --inputs out)"
         );
     }
-    if inputs.positions() && pos.is_none() {
+    if inputs.positions() && !has_positions {
         bail!(
             "--inputs {inputs_name} needs --positions CSV (one x,y row per reference frame); \
              without positions pass --inputs descriptors (or --position-mode none)"
@@ -234,16 +325,12 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
     } else {
         PositionMode::None
     };
-    let transform =
-        PositionTransform::fit(mode, a.position_weight, pos.as_ref().map(|p| p.view()))?;
-    let config = Config {
-        arch: a.arch,
-        inputs,
-        descriptor_dim: desc.ncols(),
-        hidden: a.hidden,
-        n_places: 0,
-    };
-    let params = TrainParams {
+    Ok((inputs, inputs_name, mode))
+}
+
+/// The training hyper-parameters the options set.
+fn train_params(a: &Args) -> TrainParams {
+    TrainParams {
         tw: a.tw,
         epochs: a.epochs,
         adam: AdamParams {
@@ -270,7 +357,12 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
             unit: a.augment_unit,
         },
         stop_at_top1: a.stop_at_top1,
-    };
+    }
+}
+
+/// The record's `"inputs"`: the input files and their SHA-256 (part of the
+/// resume fingerprint).
+fn input_files(a: &Args) -> Result<serde_json::Value> {
     let mut inputs = serde_json::json!({
         "reference": a.reference,
         "reference_sha256": spl_core::sha256_file(&a.reference)?,
@@ -279,26 +371,11 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
         inputs["positions"] = serde_json::json!(p);
         inputs["positions_sha256"] = serde_json::json!(spl_core::sha256_file(p)?);
     }
-    // run.json's "record" was `{"command", "inputs"}`; it is now the run
-    // record (`spl_core::record`), with "inputs" kept beside its fields.
-    run_record.resolve("network_inputs", inputs_name.as_str());
-    run_record.resolve("position_mode", mode);
-    run_record.resolve("params", &params);
-    let mut record = run_record.to_value();
-    record["inputs"] = inputs;
-    let job = TrainRun {
-        config,
-        params,
-        preprocess: Preprocess {
-            l2_normalize: !a.no_l2_normalize,
-            positions: transform,
-        },
-        out: a.out.clone(),
-        force: a.force,
-        resume: a.resume,
-        record,
-        reference_row_frames: row_frames,
-    };
+    Ok(inputs)
+}
+
+/// The epoch progress bar (hidden with --quiet).
+fn progress_bar(a: &Args) -> ProgressBar {
     let bar = if a.quiet {
         ProgressBar::hidden()
     } else {
@@ -310,31 +387,7 @@ fn run(a: Args, mut run_record: spl_core::record::RunRecord) -> Result<()> {
         )
         .expect("valid template"),
     );
-    let meta = job.run(
-        desc.view(),
-        pos.as_ref().map(|p| p.view()),
-        &rt,
-        device,
-        |e, _| {
-            bar.set_position(e.epoch);
-            bar.set_message(format!(
-                "loss {:.4} top-1 {:.3} lr {:.0e} ({:.2} s/epoch)",
-                e.loss, e.top1, e.lr, e.seconds
-            ));
-        },
-    )?;
-    bar.finish();
-    eprintln!(
-        "trained {} epochs on {} frames ({} places); model in {}",
-        meta.epochs_done,
-        meta.reference_frames,
-        meta.config.n_places,
-        a.out.join("model.json").display()
-    );
-    if let Some(f) = &meta.fit {
-        eprintln!("{}", describe_fit(f));
-    }
-    Ok(())
+    bar
 }
 
 /// One line on how the trained network names its own windows.
