@@ -2,7 +2,9 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use ndarray::Array2;
 use spl_core::record::RunRecord;
+use spl_core::staging::RunOutput;
 use spl_core::{Match, Matches, ScoreMatrix};
 use spl_model::localize::{self, StreamStats};
 use spl_model::{ScoreKind, Streamer, Trained};
@@ -88,7 +90,7 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
     // once) and the run is written beside it, swapped in whole at the end:
     // the folder never holds one run's scores with another's matches, and a
     // streamed run leaves no older scores.npy behind.
-    let mut outputs = spl_core::staging::RunOutput::begin(&a.out, &OUTPUTS, a.force)?;
+    let mut outputs = RunOutput::begin(&a.out, &OUTPUTS, a.force)?;
     let trained = Trained::load(&a.model, device)
         .with_context(|| format!("loading {}", a.model.display()))?;
     let tw = trained.meta.tw;
@@ -99,20 +101,11 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
         bail!("this model uses positions: pass --positions for the query");
     }
     let from_stdin = a.stream && a.query.as_os_str() == "-";
-    let q = if from_stdin {
-        None
+    let (q, query_frames) = if from_stdin {
+        (None, None)
     } else {
-        let q = spl_core::npy::read_f32_2d(&a.query)
-            .with_context(|| format!("reading {}", a.query.display()))?;
-        localize::check_query_length(q.nrows(), tw)
-            .with_context(|| a.query.display().to_string())?;
-        Some(q)
-    };
-    // Rows are not frames when spl-extract --skip-bad left images out: the
-    // positions (one per original frame) are picked by each row's frame.
-    let query_frames = match &q {
-        Some(q) => spl_core::read_row_frames(&a.query, q.nrows())?,
-        None => None,
+        let (q, frames) = read_query(&a, tw)?;
+        (Some(q), frames)
     };
     let pos = match (&a.positions, uses_pos) {
         (Some(p), true) => {
@@ -147,94 +140,9 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
     });
     if !a.stream {
         let q = q.expect("read above outside --stream");
-        let what = a.query.display().to_string();
-        let frames = trained.frames(q.view(), pos.as_ref().map(|p| p.view()), &what)?;
-        let t1 = Instant::now();
-        let scores = localize::score_traversal(&trained.model, &frames, tw, a.score, a.chunk)?;
-        let infer_s = t1.elapsed().as_secs_f64();
-        let sm = ScoreMatrix::new(scores);
-        sm.write_npy(&outputs.path("scores.npy"))?;
-        outputs.add("scores.npy")?;
-        sm.best_matches().write_csv(&outputs.path("matches.csv"))?;
-        outputs.add("matches.csv")?;
-        record["query_frames"] = serde_json::json!(q.nrows());
-        record["inference_seconds"] = serde_json::json!(infer_s);
+        score_all(&a, &trained, q, pos.as_ref(), &mut outputs, &mut record)?;
     } else {
-        let mut streamer = Streamer::new(&trained.model, tw, a.score)?;
-        let mut stats = StreamStats::default();
-        let mut best: Vec<Option<Match>> = Vec::new();
-        let mut feed = |d: &[f32], p: Option<[f32; 2]>, idx: usize| -> Result<()> {
-            let dv = ndarray::ArrayView2::from_shape((1, d.len()), d)?;
-            let pa = p.map(|p| ndarray::arr2(&[p]));
-            let f = trained.frames(dv, pa.as_ref().map(|x| x.view()), &format!("frame {idx}"))?;
-            let m = streamer.push(&f)?;
-            if let Some(m) = &m {
-                stats.add(m.latency_s);
-                if a.query.as_os_str() == "-" {
-                    println!(
-                        "{},{},{},{:.3}",
-                        m.frame,
-                        m.reference,
-                        m.score,
-                        m.latency_s * 1e3
-                    );
-                }
-            }
-            best.push(m.map(|m| Match {
-                reference: m.reference,
-                score: m.score,
-            }));
-            Ok(())
-        };
-        if from_stdin {
-            let dim = trained.meta.config.descriptor_dim;
-            let mut fed = 0;
-            for (i, line) in std::io::stdin().lock().lines().enumerate() {
-                let line = line.context("reading stdin")?;
-                if line.trim().is_empty() {
-                    continue;
-                }
-                let v: Vec<f32> = line
-                    .split([',', ' ', '\t'])
-                    .filter(|s| !s.is_empty())
-                    .map(|s| {
-                        s.parse::<f32>()
-                            .with_context(|| format!("stdin line {}: not a number: {s:?}", i + 1))
-                    })
-                    .collect::<Result<_>>()?;
-                let want = dim + if uses_pos { 2 } else { 0 };
-                if v.len() != want {
-                    bail!(
-                        "stdin line {}: expected {want} values, got {}",
-                        i + 1,
-                        v.len()
-                    );
-                }
-                let p = uses_pos.then(|| [v[dim], v[dim + 1]]);
-                feed(&v[..dim], p, i)?;
-                fed += 1;
-            }
-            localize::check_query_length(fed, tw).context("stdin")?;
-        } else {
-            let q = q.expect("read above outside stdin");
-            if let Some(p) = &pos {
-                if p.nrows() != q.nrows() {
-                    bail!(
-                        "{} rows of positions for {} query frames",
-                        p.nrows(),
-                        q.nrows()
-                    );
-                }
-            }
-            for (i, row) in q.rows().into_iter().enumerate() {
-                let p = pos.as_ref().map(|p| [p[[i, 0]], p[[i, 1]]]);
-                feed(row.as_slice().expect("row-major"), p, i)?;
-            }
-        }
-        record["query_frames"] = serde_json::json!(best.len());
-        Matches { best }.write_csv(&outputs.path("matches.csv"))?;
-        outputs.add("matches.csv")?;
-        record["streaming_latency"] = serde_json::to_value(stats.summary()).expect("serialisable");
+        stream(&a, &trained, q, pos.as_ref(), &mut outputs, &mut record)?;
     }
     let seconds = t0.elapsed().as_secs_f64();
     record["seconds_total"] = serde_json::json!(seconds);
@@ -252,5 +160,144 @@ fn run(a: Args, mut run_record: RunRecord) -> Result<()> {
         },
         a.out.display()
     );
+    Ok(())
+}
+
+/// The query descriptors from --query (at least TW frames) and, when
+/// spl-extract --skip-bad left images out, each row's original frame.
+fn read_query(a: &Args, tw: usize) -> Result<(Array2<f32>, Option<Vec<usize>>)> {
+    let q = spl_core::npy::read_f32_2d(&a.query)
+        .with_context(|| format!("reading {}", a.query.display()))?;
+    localize::check_query_length(q.nrows(), tw).with_context(|| a.query.display().to_string())?;
+    // Rows are not frames when spl-extract --skip-bad left images out: the
+    // positions (one per original frame) are picked by each row's frame.
+    let frames = spl_core::read_row_frames(&a.query, q.nrows())?;
+    Ok((q, frames))
+}
+
+/// Batch mode: every query window scored at once, scores.npy and
+/// matches.csv written.
+fn score_all(
+    a: &Args,
+    trained: &Trained,
+    q: Array2<f32>,
+    pos: Option<&Array2<f32>>,
+    outputs: &mut RunOutput,
+    record: &mut serde_json::Value,
+) -> Result<()> {
+    let tw = trained.meta.tw;
+    let what = a.query.display().to_string();
+    let frames = trained.frames(q.view(), pos.map(|p| p.view()), &what)?;
+    let t1 = Instant::now();
+    let scores = localize::score_traversal(&trained.model, &frames, tw, a.score, a.chunk)?;
+    let infer_s = t1.elapsed().as_secs_f64();
+    let sm = ScoreMatrix::new(scores);
+    sm.write_npy(&outputs.path("scores.npy"))?;
+    outputs.add("scores.npy")?;
+    sm.best_matches().write_csv(&outputs.path("matches.csv"))?;
+    outputs.add("matches.csv")?;
+    record["query_frames"] = serde_json::json!(q.nrows());
+    record["inference_seconds"] = serde_json::json!(infer_s);
+    Ok(())
+}
+
+/// --stream: frames fed one at a time to the streaming localiser, from the
+/// query array or (`q` = `None`) from stdin, each match printed when read
+/// from stdin; matches.csv written and the latencies recorded.
+fn stream(
+    a: &Args,
+    trained: &Trained,
+    q: Option<Array2<f32>>,
+    pos: Option<&Array2<f32>>,
+    outputs: &mut RunOutput,
+    record: &mut serde_json::Value,
+) -> Result<()> {
+    let mut streamer = Streamer::new(&trained.model, trained.meta.tw, a.score)?;
+    let mut stats = StreamStats::default();
+    let mut best: Vec<Option<Match>> = Vec::new();
+    let mut feed = |d: &[f32], p: Option<[f32; 2]>, idx: usize| -> Result<()> {
+        let dv = ndarray::ArrayView2::from_shape((1, d.len()), d)?;
+        let pa = p.map(|p| ndarray::arr2(&[p]));
+        let f = trained.frames(dv, pa.as_ref().map(|x| x.view()), &format!("frame {idx}"))?;
+        let m = streamer.push(&f)?;
+        if let Some(m) = &m {
+            stats.add(m.latency_s);
+            if a.query.as_os_str() == "-" {
+                println!(
+                    "{},{},{},{:.3}",
+                    m.frame,
+                    m.reference,
+                    m.score,
+                    m.latency_s * 1e3
+                );
+            }
+        }
+        best.push(m.map(|m| Match {
+            reference: m.reference,
+            score: m.score,
+        }));
+        Ok(())
+    };
+    match q {
+        None => feed_stdin(trained, &mut feed)?,
+        Some(q) => {
+            if let Some(p) = pos {
+                if p.nrows() != q.nrows() {
+                    bail!(
+                        "{} rows of positions for {} query frames",
+                        p.nrows(),
+                        q.nrows()
+                    );
+                }
+            }
+            for (i, row) in q.rows().into_iter().enumerate() {
+                let p = pos.map(|p| [p[[i, 0]], p[[i, 1]]]);
+                feed(row.as_slice().expect("row-major"), p, i)?;
+            }
+        }
+    }
+    record["query_frames"] = serde_json::json!(best.len());
+    Matches { best }.write_csv(&outputs.path("matches.csv"))?;
+    outputs.add("matches.csv")?;
+    record["streaming_latency"] = serde_json::to_value(stats.summary()).expect("serialisable");
+    Ok(())
+}
+
+/// Frames from stdin, one a line (descriptor values, then x,y when the model
+/// uses positions; comma- or space-separated), each passed to `feed`; at
+/// least TW of them.
+fn feed_stdin<F>(trained: &Trained, feed: &mut F) -> Result<()>
+where
+    F: FnMut(&[f32], Option<[f32; 2]>, usize) -> Result<()>,
+{
+    let dim = trained.meta.config.descriptor_dim;
+    let uses_pos = trained.meta.config.inputs.positions();
+    let mut fed = 0;
+    for (i, line) in std::io::stdin().lock().lines().enumerate() {
+        let line = line.context("reading stdin")?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v: Vec<f32> = line
+            .split([',', ' ', '\t'])
+            .filter(|s| !s.is_empty())
+            .map(|s| {
+                s.parse::<f32>()
+                    .with_context(|| format!("stdin line {}: not a number: {s:?}", i + 1))
+            })
+            .collect::<Result<_>>()?;
+        let want = dim + if uses_pos { 2 } else { 0 };
+        if v.len() != want {
+            bail!(
+                "stdin line {}: expected {want} values, got {}",
+                i + 1,
+                v.len()
+            );
+        }
+        let p = uses_pos.then(|| [v[dim], v[dim + 1]]);
+        feed(&v[..dim], p, i)?;
+        fed += 1;
+    }
+    localize::check_query_length(fed, trained.meta.tw).context("stdin")?;
     Ok(())
 }
