@@ -173,6 +173,18 @@ impl MethodKind {
         )
     }
 
+    /// The paper's SPL: on descriptors and positions, no robustness option.
+    pub fn is_paper_spl(self) -> bool {
+        self.is_spl()
+            && matches!(
+                self,
+                MethodKind::Learned {
+                    augmented: false,
+                    ..
+                }
+            )
+    }
+
     /// SPL on descriptors and positions (the paper's, or a robustness-trained one).
     pub fn is_spl(self) -> bool {
         matches!(

@@ -45,15 +45,11 @@ impl PaperDataset {
     }
 }
 
-/// A table of the paper an experiment has a column in (besides Table V and
-/// the ablations, which hold every experiment judged by frames).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PaperTable {
-    /// AUC at 2 / 10 / 50 frames.
-    III,
-    /// Gardens Point, one front-end for every method.
-    IV,
-}
+/// A table of the paper (an experiment lists the ones it has a column in,
+/// III and IV; Table V and the ablations hold every experiment judged by
+/// frames, the St Lucia table its own dataset). The paper's numbers are
+/// looked up by it.
+pub use spl_eval::paper::Table as PaperTable;
 
 /// What produced an experiment's descriptors.
 #[derive(Clone, Debug)]

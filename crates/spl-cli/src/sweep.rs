@@ -146,8 +146,8 @@ pub struct Sweep {
     pub kind: Kind,
     /// `(level, evaluation stage)`.
     pub points: Vec<(f64, Stage)>,
-    /// Labels of the classical methods (reference lines).
-    pub classical: Vec<String>,
+    /// The classical methods (reference lines): label and kind.
+    pub classical: Vec<(String, MethodKind)>,
     /// The learned models: label and kind.
     pub learned: Vec<(String, MethodKind)>,
     /// Labels of the methods that read positions besides the learned ones

@@ -13,11 +13,41 @@ pub enum Metric {
     RecallAt100PrecisionPercent,
 }
 
+/// A table of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Table {
+    /// AUC at 2 / 10 / 50 frames.
+    III,
+    /// Gardens Point, one front-end for every method.
+    IV,
+    /// Maximum recall at 100 % precision.
+    V,
+    /// The St Lucia table.
+    StLucia,
+}
+
+impl Table {
+    /// Its name in the paper (`III`, `IV`, `V`, `St Lucia`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Table::III => "III",
+            Table::IV => "IV",
+            Table::V => "V",
+            Table::StLucia => "St Lucia",
+        }
+    }
+}
+
+impl std::fmt::Display for Table {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// One number from the paper.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperValue {
-    /// `III`, `IV`, `V` or `St Lucia`.
-    pub table: &'static str,
+    pub table: Table,
     pub dataset: &'static str,
     pub reference: &'static str,
     pub query: &'static str,
@@ -33,13 +63,12 @@ pub struct PaperValue {
 }
 
 /// What a table's numbers rest on, for the footnote beside them.
-pub fn table_note(table: &str) -> &'static str {
+pub fn table_note(table: Table) -> &'static str {
     match table {
-        "III" => "paper Table III: AUC % at tolerance 2/10/50 frames, TW 10; SeqSLAM on its SAD pixel front-end, the others on NetVLAD (Pitts30k)",
-        "IV" => "paper Table IV: AUC (shown here in %) with the same NetVLAD (Pitts30k) front-end for every method; tolerance as in MCN (Neubert et al. 2019), not stated in the paper",
-        "V" => "paper Table V: maximum recall % at 100 % precision; tolerance and TW not stated in the paper",
-        "St Lucia" => "paper's St Lucia table: AUC % at 20 m, TW 10, reference 190809_0845",
-        _ => "",
+        Table::III => "paper Table III: AUC % at tolerance 2/10/50 frames, TW 10; SeqSLAM on its SAD pixel front-end, the others on NetVLAD (Pitts30k)",
+        Table::IV => "paper Table IV: AUC (shown here in %) with the same NetVLAD (Pitts30k) front-end for every method; tolerance as in MCN (Neubert et al. 2019), not stated in the paper",
+        Table::V => "paper Table V: maximum recall % at 100 % precision; tolerance and TW not stated in the paper",
+        Table::StLucia => "paper's St Lucia table: AUC % at 20 m, TW 10, reference 190809_0845",
     }
 }
 
@@ -146,7 +175,7 @@ pub fn all() -> Vec<PaperValue> {
     for &(dataset, reference, query, method, vals) in TABLE_III {
         for (t, val) in [2, 10, 50].into_iter().zip(vals) {
             v.push(PaperValue {
-                table: "III",
+                table: Table::III,
                 dataset,
                 reference,
                 query,
@@ -161,7 +190,7 @@ pub fn all() -> Vec<PaperValue> {
     for &(method, vals) in TABLE_IV {
         for ((reference, query), val) in TABLE_IV_PAIRS.into_iter().zip(vals) {
             v.push(PaperValue {
-                table: "IV",
+                table: Table::IV,
                 dataset: GP,
                 reference,
                 query,
@@ -177,7 +206,7 @@ pub fn all() -> Vec<PaperValue> {
         for ((dataset, reference, query), val) in TABLE_V_PAIRS.into_iter().zip(vals) {
             if !val.is_nan() {
                 v.push(PaperValue {
-                    table: "V",
+                    table: Table::V,
                     dataset,
                     reference,
                     query,
@@ -193,7 +222,7 @@ pub fn all() -> Vec<PaperValue> {
     for &(method, vals) in ST_LUCIA {
         for (query, val) in ST_LUCIA_QUERIES.into_iter().zip(vals) {
             v.push(PaperValue {
-                table: "St Lucia",
+                table: Table::StLucia,
                 dataset: SL,
                 reference: "190809_0845",
                 query,
@@ -280,7 +309,7 @@ pub fn traversal_key(name: &str) -> String {
 /// paper does not state match any tolerance (their footnote says so);
 /// Table III and St Lucia also require TW 10 when a TW is given.
 pub fn lookup(
-    table: &str,
+    table: Table,
     dataset: &str,
     reference: &str,
     query: &str,
@@ -314,7 +343,7 @@ mod tests {
     #[test]
     fn finds_table_iii_values_by_alias() {
         let v = lookup(
-            "III",
+            Table::III,
             "Gardens Point",
             "D-L",
             "night_right",
@@ -326,7 +355,7 @@ mod tests {
         .unwrap();
         assert_eq!(v.value, 12.8);
         let v = lookup(
-            "III",
+            Table::III,
             "nordland",
             "summer",
             "winter",
@@ -343,7 +372,7 @@ mod tests {
     fn no_value_for_other_tolerance_or_tw() {
         let f = |t, tw| {
             lookup(
-                "III",
+                Table::III,
                 "gardens_point",
                 "day_left",
                 "night_right",
@@ -361,7 +390,7 @@ mod tests {
     #[test]
     fn table_iv_and_v_values() {
         let iv = lookup(
-            "IV",
+            Table::IV,
             "gp",
             "day_right",
             "night_right",
@@ -373,7 +402,7 @@ mod tests {
         .unwrap();
         assert!((iv.value - 52.0).abs() < 1e-9);
         let v = lookup(
-            "V",
+            Table::V,
             "nordland",
             "summer",
             "winter",
@@ -386,7 +415,7 @@ mod tests {
         assert_eq!(v.value, 2.5);
         assert!(
             lookup(
-                "V",
+                Table::V,
                 "gp",
                 "day_left",
                 "night_right",
@@ -403,7 +432,7 @@ mod tests {
     #[test]
     fn st_lucia_at_twenty_metres() {
         let v = lookup(
-            "St Lucia",
+            Table::StLucia,
             "St Lucia",
             "190809_0845",
             "110909_1545",

@@ -2,7 +2,7 @@
 //! with the paper's own numbers beside ours where the experiment matches.
 
 use crate::ground_truth::Tolerance;
-use crate::paper::{self, Metric};
+use crate::paper::{self, Metric, Table};
 use crate::recall::SweepPoint;
 use crate::report::Report;
 use std::fmt::Write as _;
@@ -35,7 +35,7 @@ impl<'a> RunKey<'a> {
         })
     }
 
-    fn lookup(&self, table: &str, label: &str, metric: Metric, t: Tolerance) -> Option<f64> {
+    fn lookup(&self, table: Table, label: &str, metric: Metric, t: Tolerance) -> Option<f64> {
         paper::lookup(
             table,
             self.dataset,
@@ -50,7 +50,7 @@ impl<'a> RunKey<'a> {
     }
 
     /// Whether the paper's `table` has any number for this experiment.
-    fn in_table(&self, table: &str) -> bool {
+    fn in_table(&self, table: Table) -> bool {
         let Some(ds) = paper::dataset_key(self.dataset) else {
             return false;
         };
@@ -118,26 +118,26 @@ pub fn single_run_tables(report: &Report) -> String {
                     .iter()
                     .map(|p| {
                         key.as_ref()?
-                            .lookup("III", &m.label, Metric::AucPercent, p.tolerance)
+                            .lookup(Table::III, &m.label, Metric::AucPercent, p.tolerance)
                             .map(paper_num)
                     })
                     .collect::<Vec<_>>(),
             );
             let _ = writeln!(s, "| {} | {ours} | {paper} |", m.label);
         }
-        let _ = writeln!(s, "\n{}.\n", paper::table_note("III"));
+        let _ = writeln!(s, "\n{}.\n", paper::table_note(Table::III));
     }
     let t = ev.ground_truth.tolerance;
     let Some(key) = key else { return s };
     for (table, metric, title) in [
-        ("IV", Metric::AucPercent, "Table IV shape: AUC %"),
+        (Table::IV, Metric::AucPercent, "Table IV shape: AUC %"),
         (
-            "V",
+            Table::V,
             Metric::RecallAt100PrecisionPercent,
             "Table V shape: maximum recall % at 100 % precision",
         ),
         (
-            "St Lucia",
+            Table::StLucia,
             Metric::AucPercent,
             "St Lucia table shape: AUC %",
         ),
@@ -233,7 +233,7 @@ pub fn multi_run_tables(reports: &[Report]) -> String {
                             .iter()
                             .map(|p| {
                                 key.as_ref()?
-                                    .lookup("III", &m.label, Metric::AucPercent, p.tolerance)
+                                    .lookup(Table::III, &m.label, Metric::AucPercent, p.tolerance)
                                     .map(paper_num)
                             })
                             .collect::<Vec<_>>(),
@@ -250,15 +250,15 @@ pub fn multi_run_tables(reports: &[Report]) -> String {
         }
         let _ = writeln!(s);
     }
-    let _ = writeln!(s, "\n{}.", paper::table_note("III"));
+    let _ = writeln!(s, "\n{}.", paper::table_note(Table::III));
     for (table, metric, title) in [
         (
-            "IV",
+            Table::IV,
             Metric::AucPercent,
             "Table IV shape: AUC % at each run's tolerance — ours (paper)",
         ),
         (
-            "V",
+            Table::V,
             Metric::RecallAt100PrecisionPercent,
             "Table V shape: maximum recall % at 100 % precision — ours (paper)",
         ),

@@ -458,12 +458,12 @@ fn plan_pair(
         }
     }
     let ground_truth = match &f.truth {
-        Truth::Metres(metres) => GroundTruth::Metres {
-            metres: *metres,
-            reference_positions: rin.positions_file("ground truth by position")?.path.clone(),
-            query_positions: qin.positions_file("ground truth by position")?.path.clone(),
-        },
-        Truth::Frames => GroundTruth::Frames(s.tolerance),
+        Truth::Metres(metres) => GroundTruth::by_position(
+            *metres,
+            rin.positions_file("ground truth by position")?.path.clone(),
+            qin.positions_file("ground truth by position")?.path.clone(),
+        ),
+        Truth::Frames => GroundTruth::frames(s.tolerance),
         Truth::File(gt) => gt.clone(),
     };
     let eval_args = EvalArgs {

@@ -18,13 +18,13 @@ pub(crate) fn synchronised(frame_set: spl_data::nordland::FrameSet) -> spl_data:
 }
 
 /// The report's line on the synchronised positions of `summer` (loaded
-/// with [`synchronised`]): where they come from and how many frames fell in
-/// gaps of the log.
+/// with [`synchronised`]): where they come from and, from the log's
+/// time-of-day alignment, how many frames fell in gaps of the log.
 pub(crate) fn synchronised_line(summer: &spl_data::Traversal, query: &str) -> String {
     let gaps = summer
         .repairs
         .iter()
-        .find(|r| r.message.contains("fall in gaps of the log"))
+        .find(|r| r.kind == spl_data::RepairKind::Synchronised)
         .map(|r| r.message.clone())
         .unwrap_or_else(|| "no frame falls in a gap of the log".into());
     let before = summer

@@ -181,14 +181,14 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     let truth = match &route.truth {
         RouteTruth::Tolerance(_) => Truth::Frames,
         RouteTruth::Radius(m) => Truth::Metres(*m),
-        RouteTruth::File { path, tolerance } => Truth::File(GroundTruth::File {
-            path: std::path::absolute(path)
+        RouteTruth::File { path, tolerance } => Truth::File(GroundTruth::file(
+            std::path::absolute(path)
                 .with_context(|| format!("--ground-truth {}", path.display()))?,
-            sha: cache
+            cache
                 .file_sha(path)
                 .with_context(|| format!("--ground-truth {}", path.display()))?,
-            tolerance: *tolerance,
-        }),
+            *tolerance,
+        )),
     };
     let truth_line = match &route.truth {
         RouteTruth::Tolerance(t) => format!(

@@ -151,12 +151,12 @@ pub(crate) fn plan(p: &mut Planner, base: &Base) -> Result<()> {
             true => base
                 .classical_speed
                 .iter()
-                .map(|c| c.label.clone())
+                .map(|c| (c.label.clone(), MethodKind::Classical(c.args.method())))
                 .collect(),
             false => base
                 .classical_fixed
                 .iter()
-                .map(|m| m.label.clone())
+                .map(|m| (m.label.clone(), m.kind))
                 .collect(),
         };
         p.plan.sweeps.push(Sweep {
@@ -338,7 +338,7 @@ mod tests {
                 description: "fusion".into(),
             }],
             eval_args: EvalArgs {
-                ground_truth: crate::tools::GroundTruth::Frames(2),
+                ground_truth: crate::tools::GroundTruth::frames(2),
                 dataset: "d".into(),
                 reference: "r".into(),
                 query: "q".into(),

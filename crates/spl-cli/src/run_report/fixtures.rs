@@ -27,12 +27,10 @@ pub(super) fn experiment(id: &str, dataset: PaperDataset, metres: Option<f64>) -
         },
         training: String::new(),
         ground_truth: match metres {
-            Some(metres) => GroundTruth::Metres {
-                metres,
-                reference_positions: "reference.csv".into(),
-                query_positions: "query.csv".into(),
-            },
-            None => GroundTruth::Frames(2),
+            Some(metres) => {
+                GroundTruth::by_position(metres, "reference.csv".into(), "query.csv".into())
+            }
+            None => GroundTruth::frames(2),
         },
         tables: Vec::new(),
     }

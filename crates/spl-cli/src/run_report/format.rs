@@ -3,7 +3,7 @@
 //! plan.
 
 use super::select;
-use crate::plan::{Experiment, Plan, TimingRun};
+use crate::plan::{Experiment, PaperTable, Plan, TimingRun};
 use crate::timing::TimingFile;
 use spl_eval::paper::{self, Metric};
 use spl_eval::{MethodResult, Report, SweepPoint, Tolerance};
@@ -64,7 +64,7 @@ pub(super) fn auc_at(r: &Report, label: &str, tol: usize) -> Option<f64> {
 /// The paper's number for `label` in one of its tables at ±`tol` frames.
 pub(super) fn lookup(
     e: &Experiment,
-    table: &str,
+    table: PaperTable,
     label: &str,
     metric: Metric,
     tol: usize,
@@ -76,7 +76,7 @@ pub(super) fn lookup(
 /// TW 10; none for an ablation.
 pub(super) fn lookup_at(
     e: &Experiment,
-    table: &str,
+    table: PaperTable,
     label: &str,
     metric: Metric,
     tol: Tolerance,

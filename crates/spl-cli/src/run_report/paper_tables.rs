@@ -2,6 +2,7 @@
 
 use super::format::{aucs, labels, lookup, method, paper_num, pct, Evaluated};
 use super::select;
+use crate::plan::PaperTable;
 use crate::settings::Settings;
 use spl_eval::paper::{self, Metric};
 use std::fmt::Write as _;
@@ -34,7 +35,9 @@ pub(super) fn table_iii(o: &mut String, s: &Settings, all: &[Evaluated]) {
                     let ours = aucs(m, &[2, 10, 50]);
                     let pap: Vec<Option<String>> = [2, 10, 50]
                         .iter()
-                        .map(|&t| lookup(e, "III", &l, Metric::AucPercent, t).map(paper_num))
+                        .map(|&t| {
+                            lookup(e, PaperTable::III, &l, Metric::AucPercent, t).map(paper_num)
+                        })
                         .collect();
                     if pap.iter().all(|p| p.is_none()) {
                         ours
@@ -57,7 +60,7 @@ pub(super) fn table_iii(o: &mut String, s: &Settings, all: &[Evaluated]) {
     let _ = writeln!(
         o,
         "\n{}. Our SeqSLAM rows both show the paper's SeqSLAM number; the paper's is SeqSLAM-SAD-pixels' setting. Nordland summer→winter: ours on pixel descriptors (the mirror is 64×32), the paper's on NetVLAD.{}\n",
-        paper::table_note("III"),
+        paper::table_note(PaperTable::III),
         if t3.iter().any(|(e, _)| select::is_oxford(e)) {
             " Oxford RobotCar: our 1,000 reference frames are 2 m apart and each query is synchronised to them by position (the paper does not say which frames it used), and our images are the raw Bayer GBRG frames demosaiced bilinearly, not undistorted; see the Data section."
         } else {
@@ -91,7 +94,7 @@ pub(super) fn table_iv(o: &mut String, s: &Settings, all: &[Evaluated]) {
         for (e, r) in &gp {
             let cell = match method(r, &l) {
                 Some(m) => {
-                    let p = lookup(e, "IV", &l, Metric::AucPercent, s.tolerance)
+                    let p = lookup(e, PaperTable::IV, &l, Metric::AucPercent, s.tolerance)
                         .map(|v| format!(" ({})", paper_num(v / 100.0)))
                         .unwrap_or_default();
                     format!("{:.2}{p}", m.auc)
@@ -105,7 +108,7 @@ pub(super) fn table_iv(o: &mut String, s: &Settings, all: &[Evaluated]) {
     let _ = writeln!(
         o,
         "\n{}. The paper's SeqSLAM here ran on NetVLAD, as our SeqSLAM-cosine; both our SeqSLAM rows show it.\n",
-        paper::table_note("IV")
+        paper::table_note(PaperTable::IV)
     );
 }
 
@@ -130,9 +133,15 @@ pub(super) fn table_v(o: &mut String, s: &Settings, by_frames: &[Evaluated]) {
         for (e, r) in by_frames {
             let cell = match method(r, &l) {
                 Some(m) => {
-                    let p = lookup(e, "V", &l, Metric::RecallAt100PrecisionPercent, s.tolerance)
-                        .map(|v| format!(" ({})", paper_num(v)))
-                        .unwrap_or_default();
+                    let p = lookup(
+                        e,
+                        PaperTable::V,
+                        &l,
+                        Metric::RecallAt100PrecisionPercent,
+                        s.tolerance,
+                    )
+                    .map(|v| format!(" ({})", paper_num(v)))
+                    .unwrap_or_default();
                     format!("{}{p}", pct(m.recall_at_100_precision))
                 }
                 None => "–".into(),
@@ -141,5 +150,5 @@ pub(super) fn table_v(o: &mut String, s: &Settings, by_frames: &[Evaluated]) {
         }
         let _ = writeln!(o);
     }
-    let _ = writeln!(o, "\n{}.\n", paper::table_note("V"));
+    let _ = writeln!(o, "\n{}.\n", paper::table_note(PaperTable::V));
 }

@@ -2,6 +2,7 @@
 
 use super::format::{all_labels, at_tolerance, lookup_at, method, paper_num, pct, Evaluated};
 use super::select;
+use crate::plan::PaperTable;
 use crate::settings::Settings;
 use spl_eval::paper::{self, Metric};
 use spl_eval::Tolerance;
@@ -39,7 +40,7 @@ pub(super) fn section(o: &mut String, s: &Settings, rs: &[Evaluated]) {
                     let ours = at_tolerance(x, tol)
                         .map(|p| pct(p.auc))
                         .unwrap_or("–".into());
-                    match lookup_at(e, "St Lucia", l, Metric::AucPercent, tol) {
+                    match lookup_at(e, PaperTable::StLucia, l, Metric::AucPercent, tol) {
                         Some(v) => format!("{ours} ({})", paper_num(v)),
                         None => ours,
                     }
@@ -53,7 +54,7 @@ pub(super) fn section(o: &mut String, s: &Settings, rs: &[Evaluated]) {
     let _ = writeln!(
         o,
         "\n{}; the paper reports SeqSLAM, DD and SPL only (our SeqSLAM rows both show its SeqSLAM). Ours: the first 4,000 frames of each traversal, VGG16-NetVLAD descriptors for every method but SeqSLAM-SAD-pixels, the query's own GPS as the learned models' positions, a match correct within {m} m of the query's GPS; every method on the same query set (below). Missing traversals are listed under Skipped.\n",
-        paper::table_note("St Lucia")
+        paper::table_note(PaperTable::StLucia)
     );
     let _ = writeln!(o, "Recall % at 100 % precision, {m} m:\n");
     header(o);

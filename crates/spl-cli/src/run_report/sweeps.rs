@@ -4,7 +4,9 @@
 use super::draw::{self, Chart, Failure, Figure};
 use super::format::{all_labels, auc_at, pct_or_dash};
 use super::select;
+use crate::graph::MethodKind;
 use crate::sweep::Sweep;
+use crate::tools::Matcher;
 use spl_eval::Report;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -140,7 +142,7 @@ fn fusion_verdict(sw: &Sweep, reports: &[(f64, Option<Report>)], fused: &str, t:
         let spl = sw
             .learned
             .iter()
-            .filter(|(l, k)| k.is_spl() && l == "SPL")
+            .filter(|(_, k)| k.is_paper_spl())
             .find_map(|(l, _)| auc_at(r, l, t));
         let classical = best_classical(sw, r, t);
         let (target, what) = match (spl, classical) {
@@ -181,8 +183,8 @@ fn fusion_verdict(sw: &Sweep, reports: &[(f64, Option<Report>)], fused: &str, t:
 fn best_classical<'a>(sw: &'a Sweep, r: &Report, t: usize) -> Option<(f64, &'a str)> {
     sw.classical
         .iter()
-        .filter(|c| !sw.fusion.iter().any(|f| c.starts_with(f.as_str())))
-        .filter_map(|c| auc_at(r, c, t).map(|v| (v, c.as_str())))
+        .filter(|(_, k)| *k != MethodKind::Classical(Matcher::Fusion))
+        .filter_map(|(c, _)| auc_at(r, c, t).map(|v| (v, c.as_str())))
         .max_by(|a, b| a.0.total_cmp(&b.0))
 }
 
@@ -313,7 +315,7 @@ mod tests {
             augmented: false,
         };
         let mut sw = super::super::fixtures::sweep(&[("SPL", spl)]);
-        sw.classical = vec!["ABLE".into()];
+        sw.classical = vec![("ABLE".into(), MethodKind::Classical(Matcher::Able))];
         sw.fusion = vec!["Fusion".into()];
         // Noise 0: SPL all right, Fusion one query short (below SPL, though
         // within a point of nothing else). Noise 5: SPL collapses, ABLE
@@ -380,7 +382,13 @@ mod tests {
             augmented: false,
         };
         let mut sw = super::super::fixtures::sweep(&[("SPL", spl)]);
-        sw.classical = vec!["ABLE".into(), "Fusion-descriptors-only".into()];
+        sw.classical = vec![
+            ("ABLE".into(), MethodKind::Classical(Matcher::Able)),
+            (
+                "Fusion-descriptors-only".into(),
+                MethodKind::Classical(Matcher::Fusion),
+            ),
+        ];
         sw.fusion = vec!["Fusion".into()];
         let row = [
             ("SPL", 15),
