@@ -297,7 +297,8 @@ fn route(mut a: RunArgs, options: serde_json::Value) -> Result<()> {
     let mut s = settings(c);
     s.large_epochs = a.epochs;
     s.gp_epochs = a.epochs;
-    s.tolerance = a.tolerance.unwrap_or(DEFAULT_TOLERANCE);
+    // The tables' single tolerance is the one the evaluation applies.
+    s.tolerance = r.truth.frame_tolerance();
     let cache = cache(c)?.for_command("spl run");
     let plan = spl_cli::experiments::route::build(&cache, &s, &r, c.dry_run)
         .context("planning the route")?;

@@ -5,12 +5,12 @@
 //! classical method on the same descriptors, one evaluation.
 
 use super::family::{self, Family, PairSpec, Truth, MODELS, SPL_DESCRIPTORS};
-use crate::inputs::prepare;
+use crate::inputs::{prepare, TraversalInputs};
 use crate::plan::{PaperDataset, Plan, Skipped};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::stage::StageCache;
-use crate::tools::GroundTruth;
+use crate::tools::{GroundTruth, Schedule};
 use anyhow::{bail, Context, Result};
 use spl_data::{LocalProjection, PositionUnit, Positions, Traversal};
 use std::path::{Path, PathBuf};
@@ -114,6 +114,85 @@ fn resize_line(name: &str, first: &Path) -> String {
 
 /// Builds the plan of `route`. With `dry`, missing tools do not stop planning.
 pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Result<Plan> {
+    let (reference, query, projection) = load_sides(route)?;
+    if let RouteTruth::File { path, .. } = &route.truth {
+        check_truth_file(path, reference.len(), query.len())?;
+    }
+    let mut p = Planner {
+        cache,
+        s,
+        tools: super::tool_hashes(cache, s, dry)?,
+        plan: Plan::default(),
+    };
+    let (nr, nq) = (reference.len(), query.len());
+    let lines = [
+        resize_line("reference", &reference.images[0]),
+        resize_line("query", &query.images[0]),
+    ];
+    let rin = prepare(cache, "route", "reference", reference, projection.as_ref())?;
+    let qin = prepare(cache, "route", "query", query, projection.as_ref())?;
+    let same = (rin.images_sha == qin.images_sha).then(|| {
+        let warning = format!(
+            "the reference and the query are the same images ({} and {}): every method matches each image to itself, so the results say nothing about recognising a place under other conditions",
+            route.reference.images.display(),
+            route.query.images.display()
+        );
+        eprintln!("spl run: warning: {warning}");
+        warning
+    });
+    let with_positions = route.reference.positions.is_some();
+    let data = &mut p.plan.data;
+    data.push(format!(
+        "Reference: {} ({nr} images{}). Query: {} ({nq} images{}).",
+        route.reference.images.display(),
+        positions_note(&route.reference),
+        route.query.images.display(),
+        positions_note(&route.query),
+    ));
+    data.push(format!(
+        "Positions: {}.",
+        match (with_positions, &projection) {
+            (false, _) => "none given, so only the learned model on descriptors alone (SPL-descriptors-only) runs beside the classical methods".to_string(),
+            (true, Some(pr)) => format!("latitude/longitude projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on the reference by spl-train", pr.lat0, pr.lon0),
+            (true, None) => "as given (planar, metres or any consistent unit), standardised per axis on the reference by spl-train".into(),
+        }
+    ));
+    data.extend(lines.map(|l| format!("{l}.")));
+    data.push(format!("Ground truth: {}.", truth_line(&route.truth)));
+    data.extend(same.map(|w| format!("**Warning:** {w}.")));
+    if nq < 2 * s.tw {
+        data.push(format!(
+            "**A short route:** the query has {nq} images and TW is {}: a sequence method of that length scores only the query frames its sequence has reached (about the last {}), and every method is evaluated on the queries all of them scored, so few queries are judged; a smaller `--tw` judges more.",
+            s.tw,
+            (nq + 1).saturating_sub(s.tw).max(1)
+        ));
+    }
+    let f = family(cache, s, route, (rin, qin))?;
+    family::plan(&mut p, &f)?;
+    let mut plan = p.plan;
+    if !with_positions {
+        plan.skipped.push(Skipped {
+            what: "SPL, the DeepSeqSLAM baseline and SPL on positions only".into(),
+            why: "they read positions; give --reference-positions and --query-positions (one x,y row per image) to run them".into(),
+        });
+    }
+    plan.skipped.push(Skipped {
+        what: "The paper's numbers".into(),
+        why: "the paper has none for this route; its tables are `spl reproduce`'s".into(),
+    });
+    super::sort_stages(&mut plan);
+    Ok(plan)
+}
+
+/// Both sides of `route` loaded and checked, and the projection of
+/// latitude/longitude positions (`--lat-lon`) to local metres.
+fn load_sides(
+    route: &Route,
+) -> Result<(
+    spl_data::Traversal,
+    spl_data::Traversal,
+    Option<LocalProjection>,
+)> {
     let positions = (
         route.reference.positions.is_some(),
         route.query.positions.is_some(),
@@ -141,9 +220,6 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
             );
         }
     }
-    if let RouteTruth::File { path, .. } = &route.truth {
-        check_truth_file(path, reference.len(), query.len())?;
-    }
     let projection = if route.lat_lon && with_positions {
         let all: Vec<&Positions> = [&reference, &query]
             .iter()
@@ -156,41 +232,19 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     } else {
         None
     };
-    let mut p = Planner {
-        cache,
-        s,
-        tools: super::tool_hashes(cache, s, dry)?,
-        plan: Plan::default(),
-    };
-    let (nr, nq) = (reference.len(), query.len());
-    let lines = [
-        resize_line("reference", &reference.images[0]),
-        resize_line("query", &query.images[0]),
-    ];
-    let rin = prepare(cache, "route", "reference", reference, projection.as_ref())?;
-    let qin = prepare(cache, "route", "query", query, projection.as_ref())?;
-    let same = (rin.images_sha == qin.images_sha).then(|| {
-        let warning = format!(
-            "the reference and the query are the same images ({} and {}): every method matches each image to itself, so the results say nothing about recognising a place under other conditions",
-            route.reference.images.display(),
-            route.query.images.display()
-        );
-        eprintln!("spl run: warning: {warning}");
-        warning
-    });
-    let truth = match &route.truth {
-        RouteTruth::Tolerance(_) => Truth::Frames,
-        RouteTruth::Radius(m) => Truth::Metres(*m),
-        RouteTruth::File { path, tolerance } => Truth::File(GroundTruth::file(
-            std::path::absolute(path)
-                .with_context(|| format!("--ground-truth {}", path.display()))?,
-            cache
-                .file_sha(path)
-                .with_context(|| format!("--ground-truth {}", path.display()))?,
-            *tolerance,
-        )),
-    };
-    let truth_line = match &route.truth {
+    Ok((reference, query, projection))
+}
+
+/// `, positions FILE` when the side has them.
+fn positions_note(side: &Side) -> String {
+    side.positions
+        .as_ref()
+        .map_or(String::new(), |p| format!(", positions {}", p.display()))
+}
+
+/// The report's line on how the route's matches are judged.
+fn truth_line(truth: &RouteTruth) -> String {
+    match truth {
         RouteTruth::Tolerance(t) => format!(
             "by frame index: query image j shows the place of reference image j (natural order of the names), a match within ±{t} frames is correct (`--tolerance`; {} when not given)",
             DEFAULT_TOLERANCE
@@ -206,42 +260,29 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
         RouteTruth::Radius(m) => format!(
             "by position: a match within {m} m of the query's position is correct (`--radius`)"
         ),
-    };
-    p.plan.data.push(format!(
-        "Reference: {} ({nr} images{}). Query: {} ({nq} images{}).",
-        route.reference.images.display(),
-        route
-            .reference
-            .positions
-            .as_ref()
-            .map_or(String::new(), |p| format!(", positions {}", p.display())),
-        route.query.images.display(),
-        route
-            .query
-            .positions
-            .as_ref()
-            .map_or(String::new(), |p| format!(", positions {}", p.display())),
-    ));
-    p.plan.data.push(format!(
-        "Positions: {}.",
-        match (with_positions, &projection) {
-            (false, _) => "none given, so only the learned model on descriptors alone (SPL-descriptors-only) runs beside the classical methods".to_string(),
-            (true, Some(pr)) => format!("latitude/longitude projected to local metres (transverse Mercator centred at {:.4}°N {:.4}°E), standardised per axis on the reference by spl-train", pr.lat0, pr.lon0),
-            (true, None) => "as given (planar, metres or any consistent unit), standardised per axis on the reference by spl-train".into(),
-        }
-    ));
-    p.plan.data.extend(lines.map(|l| format!("{l}.")));
-    p.plan.data.push(format!("Ground truth: {truth_line}."));
-    p.plan
-        .data
-        .extend(same.map(|w| format!("**Warning:** {w}.")));
-    if nq < 2 * s.tw {
-        p.plan.data.push(format!(
-            "**A short route:** the query has {nq} images and TW is {}: a sequence method of that length scores only the query frames its sequence has reached (about the last {}), and every method is evaluated on the queries all of them scored, so few queries are judged; a smaller `--tw` judges more.",
-            s.tw,
-            (nq + 1).saturating_sub(s.tw).max(1)
-        ));
     }
+}
+
+/// The route as a [`Family`] of one pair on the CNN front-end.
+fn family(
+    cache: &StageCache,
+    s: &Settings,
+    route: &Route,
+    (rin, qin): (TraversalInputs, TraversalInputs),
+) -> Result<Family> {
+    let with_positions = route.reference.positions.is_some();
+    let truth = match &route.truth {
+        RouteTruth::Tolerance(_) => Truth::Frames,
+        RouteTruth::Radius(m) => Truth::Metres(*m),
+        RouteTruth::File { path, tolerance } => Truth::File(GroundTruth::file(
+            std::path::absolute(path)
+                .with_context(|| format!("--ground-truth {}", path.display()))?,
+            cache
+                .file_sha(path)
+                .with_context(|| format!("--ground-truth {}", path.display()))?,
+            *tolerance,
+        )),
+    };
     let pair = PairSpec {
         id: "route".into(),
         reference: "reference".into(),
@@ -255,7 +296,8 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
         hook: None,
         positions_variant: false,
     };
-    let f = Family {
+    let epochs = format!("{} epochs (`--epochs`)", s.large_epochs);
+    Ok(Family {
         models: if with_positions {
             MODELS.to_vec()
         } else {
@@ -263,8 +305,8 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
         },
         truth,
         training: format!(
-            "{} epochs (`--epochs`), full batch (all windows), Adam lr 1e-3, plateau on top-1, TW {}{}, seed 0",
-            s.large_epochs,
+            "{}, plateau on top-1, TW {}{}, seed 0",
+            Schedule::PAPER.describe(&epochs),
             s.tw,
             if with_positions {
                 ", positions standardised per axis on the reference"
@@ -280,21 +322,21 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
             vec![pair],
             s,
         )
-    };
-    family::plan(&mut p, &f)?;
-    let mut plan = p.plan;
-    if !with_positions {
-        plan.skipped.push(Skipped {
-            what: "SPL, the DeepSeqSLAM baseline and SPL on positions only".into(),
-            why: "they read positions; give --reference-positions and --query-positions (one x,y row per image) to run them".into(),
-        });
+    })
+}
+
+impl RouteTruth {
+    /// The frame tolerance the evaluation applies: `--tolerance` (default
+    /// [`DEFAULT_TOLERANCE`]), and for a ground-truth file its listed
+    /// references exactly unless `--tolerance` widens them (spl-eval's rule).
+    /// Judged by position, the frame tables do not apply; the default.
+    pub fn frame_tolerance(&self) -> usize {
+        match self {
+            RouteTruth::Tolerance(t) => *t,
+            RouteTruth::File { tolerance, .. } => tolerance.unwrap_or(0),
+            RouteTruth::Radius(_) => DEFAULT_TOLERANCE,
+        }
     }
-    plan.skipped.push(Skipped {
-        what: "The paper's numbers".into(),
-        why: "the paper has none for this route; its tables are `spl reproduce`'s".into(),
-    });
-    super::sort_stages(&mut plan);
-    Ok(plan)
 }
 
 /// The frame tolerance of `spl run` when no ground truth is given.
