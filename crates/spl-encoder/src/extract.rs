@@ -236,6 +236,71 @@ pub fn extract(
     runtime: serde_json::Value,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Sidecar> {
+    let side = sidecar_path(out);
+    check_start(out, &side, opts)?;
+    let t0 = Instant::now();
+    let weights_sha = spl_core::sha256_file(&loaded.weights_path)?;
+    let pdir = partial_dir(out);
+    open_partial(&pdir, out, fingerprint(images, &weights_sha, opts), opts)?;
+    if opts.precision == Precision::Bf16 {
+        loaded.encoder.trunk_to_bf16_channels_last();
+    }
+    let dim = loaded.manifest.architecture.descriptor_dim();
+    let batches: Vec<&[PathBuf]> = images.chunks(opts.batch_size).collect();
+    let work = run_batches(
+        loaded,
+        &batches,
+        images.len(),
+        &pdir,
+        opts,
+        device,
+        progress,
+    )?;
+    let (rows, all) = assemble(&pdir, batches.len(), dim, images.len())?;
+    let total = t0.elapsed().as_secs_f64();
+    let sidecar = Sidecar {
+        format: spl_core::frames::SIDECAR_FORMAT,
+        descriptors: out
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned(),
+        rows: all.nrows(),
+        dim,
+        dtype: "float32",
+        row_order: "the order of `images`".into(),
+        images: rows.names,
+        frames: rows.frames,
+        skipped: rows.skipped,
+        weights: serde_json::json!({
+            "id": loaded.manifest.id,
+            "description": loaded.manifest.description,
+            "paper_weights": loaded.manifest.paper_weights,
+            "manifest": loaded.manifest_path.display().to_string(),
+            "file": loaded.weights_path.display().to_string(),
+            "sha256": weights_sha,
+        }),
+        preprocessing: preprocessing(loaded, opts),
+        precision: opts.precision,
+        precision_reason: opts.precision_reason.clone(),
+        device: match device {
+            Device::Cuda(i) => format!("cuda:{i}"),
+            _ => "cpu".into(),
+        },
+        runtime,
+        timings: work.timings(total),
+        spl_version: env!("CARGO_PKG_VERSION"),
+        record: opts.record.clone(),
+    };
+    spl_core::npy::write_f32(out, &all)?;
+    let text = serde_json::to_string_pretty(&sidecar).unwrap();
+    spl_core::write_atomic(&side, |w| w.write_all(text.as_bytes()))?;
+    std::fs::remove_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
+    Ok(sidecar)
+}
+
+/// Checks the options, and that neither output exists unless `force`.
+fn check_start(out: &Path, side: &Path, opts: &ExtractOptions) -> Result<()> {
     opts.resize.check()?;
     if opts.batch_size == 0 {
         return Err(Error::Param {
@@ -244,9 +309,8 @@ pub fn extract(
             reason: "must be at least 1".into(),
         });
     }
-    let side = sidecar_path(out);
     if !opts.force {
-        for p in [out, side.as_path()] {
+        for p in [out, side] {
             if p.exists() {
                 return Err(Error::Param {
                     name: "output".into(),
@@ -256,10 +320,13 @@ pub fn extract(
             }
         }
     }
-    let t0 = Instant::now();
-    let weights_sha = spl_core::sha256_file(&loaded.weights_path)?;
-    let fp = fingerprint(images, &weights_sha, opts);
-    let pdir = partial_dir(out);
+    Ok(())
+}
+
+/// Opens the partial-run folder `pdir` for a run of fingerprint `fp`: one
+/// left by a run of another fingerprint is refused, or discarded with
+/// `force`; the fingerprint is recorded in its `state.json`.
+fn open_partial(pdir: &Path, out: &Path, fp: String, opts: &ExtractOptions) -> Result<()> {
     let state_path = pdir.join("state.json");
     if pdir.exists() {
         let state: Option<PartialState> = std::fs::read_to_string(&state_path)
@@ -278,22 +345,57 @@ pub fn extract(
                     ),
                 });
             }
-            std::fs::remove_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
+            std::fs::remove_dir_all(pdir).map_err(|e| Error::io(pdir, e))?;
         }
     }
-    std::fs::create_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
+    std::fs::create_dir_all(pdir).map_err(|e| Error::io(pdir, e))?;
     let st = serde_json::to_string(&PartialState { fingerprint: fp }).unwrap();
     spl_core::write_atomic(&state_path, |w| w.write_all(st.as_bytes()))?;
+    Ok(())
+}
 
-    if opts.precision == Precision::Bf16 {
-        loaded.encoder.trunk_to_bf16_channels_last();
+/// What the batch loop did in this run.
+#[derive(Default)]
+struct BatchWork {
+    seconds_decode: f64,
+    seconds_network: f64,
+    /// Images decoded and encoded in this run.
+    images: usize,
+    resumed: usize,
+    recomputed: usize,
+}
+
+impl BatchWork {
+    /// The sidecar's timings, `total` seconds in all.
+    fn timings(&self, total: f64) -> Timings {
+        Timings {
+            seconds_total: total,
+            seconds_decode: self.seconds_decode,
+            seconds_network: self.seconds_network,
+            images_this_run: self.images,
+            images_per_second: if total > 0.0 {
+                self.images as f64 / total
+            } else {
+                0.0
+            },
+            resumed_batches: self.resumed,
+            recomputed_batches: self.recomputed,
+        }
     }
-    let norm = loaded.manifest.input.clone();
-    let dim = loaded.manifest.architecture.descriptor_dim();
-    let (mut t_dec, mut t_net) = (0.0f64, 0.0f64);
-    let (mut resumed, mut recomputed) = (0, 0);
-    let mut done_now = 0;
-    let batches: Vec<&[PathBuf]> = images.chunks(opts.batch_size).collect();
+}
+
+/// Every batch into `pdir` (`batch-NNNNNN.{npy,json}`): a finished batch
+/// whose images are unchanged is kept, any other one computed.
+fn run_batches(
+    loaded: &mut Loaded,
+    batches: &[&[PathBuf]],
+    n_images: usize,
+    pdir: &Path,
+    opts: &ExtractOptions,
+    device: Device,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<BatchWork> {
+    let mut work = BatchWork::default();
     for (bi, chunk) in batches.iter().enumerate() {
         let npy = pdir.join(format!("batch-{bi:06}.npy"));
         let rec = pdir.join(format!("batch-{bi:06}.json"));
@@ -305,92 +407,131 @@ pub fn extract(
                 r.frames.is_some() && r.inputs.as_deref() == Some(stamps.as_slice())
             });
             if same {
-                resumed += 1;
-                progress(
-                    (bi * opts.batch_size + chunk.len()).min(images.len()),
-                    images.len(),
-                );
+                work.resumed += 1;
+                progress((bi * opts.batch_size + chunk.len()).min(n_images), n_images);
                 continue;
             }
-            recomputed += 1;
+            work.recomputed += 1;
         }
         let td = Instant::now();
-        use rayon::prelude::*;
-        let decoded: Vec<Result<Planar>> = chunk
-            .par_iter()
-            .map(|p| load_image(p, opts.bayer).map(|img| to_chw(&img, opts.resize, &norm)))
-            .collect();
-        let mut rows = Vec::new();
-        let mut frames = Vec::new();
-        let mut skipped = Vec::new();
-        let mut planes = Vec::new();
-        for (j, (p, d)) in chunk.iter().zip(decoded).enumerate() {
-            match d {
-                Ok(v) => {
-                    rows.push(p.to_string_lossy().into_owned());
-                    frames.push(bi * opts.batch_size + j);
-                    planes.push(v);
-                }
-                Err(e) if opts.skip_bad => skipped.push(Skipped {
-                    image: p.to_string_lossy().into_owned(),
-                    reason: e.to_string(),
-                }),
-                Err(e) => return Err(e),
-            }
-        }
-        t_dec += td.elapsed().as_secs_f64();
+        let (record, planes) = decode_batch(loaded, chunk, bi * opts.batch_size, opts)?;
+        work.seconds_decode += td.elapsed().as_secs_f64();
         let tn = Instant::now();
-        let desc: Vec<f32> = if planes.is_empty() {
-            Vec::new()
-        } else {
-            // Images of one batch must share a size; group runs of equal size.
-            let mut all = Vec::with_capacity(planes.len() * dim as usize);
-            let mut i = 0;
-            while i < planes.len() {
-                let (w, h) = (planes[i].1, planes[i].2);
-                let j = (i..planes.len())
-                    .find(|&j| (planes[j].1, planes[j].2) != (w, h))
-                    .unwrap_or(planes.len());
-                let mut flat = Vec::with_capacity((j - i) * planes[i].0.len());
-                for pl in &planes[i..j] {
-                    flat.extend_from_slice(&pl.0);
-                }
-                let x = Tensor::from_slice(&flat)
-                    .view([(j - i) as i64, 3, h as i64, w as i64])
-                    .to_device(device);
-                let y = tch::no_grad(|| loaded.encoder.forward_with(&x, opts.precision))
-                    .to_device(Device::Cpu)
-                    .contiguous();
-                all.extend(Vec::<f32>::try_from(y.view([-1]))?);
-                i = j;
-            }
-            all
-        };
-        t_net += tn.elapsed().as_secs_f64();
-        let arr =
-            ndarray::Array2::from_shape_vec((rows.len(), dim as usize), desc).expect("rows × dim");
+        let desc = encode_planes(loaded, &planes, device, opts.precision)?;
+        work.seconds_network += tn.elapsed().as_secs_f64();
+        let dim = loaded.manifest.architecture.descriptor_dim();
+        let arr = ndarray::Array2::from_shape_vec((record.rows.len(), dim as usize), desc)
+            .expect("rows × dim");
         spl_core::npy::write_f32(&npy, &arr)?;
         let r = serde_json::to_string(&BatchRecord {
-            rows,
-            skipped,
-            frames: Some(frames),
             inputs: Some(stamps),
+            ..record
         })
         .unwrap();
         spl_core::write_atomic(&rec, |w| w.write_all(r.as_bytes()))?;
-        done_now += chunk.len();
-        progress(
-            (bi * opts.batch_size + chunk.len()).min(images.len()),
-            images.len(),
-        );
+        work.images += chunk.len();
+        progress((bi * opts.batch_size + chunk.len()).min(n_images), n_images);
     }
+    Ok(work)
+}
 
-    // Assemble in order.
-    let mut names = Vec::new();
+/// Decodes the images of one batch, whose first is image `first` of the
+/// list, in parallel: its record (rows, frames and, with `skip_bad`, the
+/// images skipped; no stamps) and the decoded images of its rows.
+fn decode_batch(
+    loaded: &Loaded,
+    chunk: &[PathBuf],
+    first: usize,
+    opts: &ExtractOptions,
+) -> Result<(BatchRecord, Vec<Planar>)> {
+    use rayon::prelude::*;
+    let norm = &loaded.manifest.input;
+    let decoded: Vec<Result<Planar>> = chunk
+        .par_iter()
+        .map(|p| load_image(p, opts.bayer).map(|img| to_chw(&img, opts.resize, norm)))
+        .collect();
+    let mut rows = Vec::new();
     let mut frames = Vec::new();
     let mut skipped = Vec::new();
+    let mut planes = Vec::new();
+    for (j, (p, d)) in chunk.iter().zip(decoded).enumerate() {
+        match d {
+            Ok(v) => {
+                rows.push(p.to_string_lossy().into_owned());
+                frames.push(first + j);
+                planes.push(v);
+            }
+            Err(e) if opts.skip_bad => skipped.push(Skipped {
+                image: p.to_string_lossy().into_owned(),
+                reason: e.to_string(),
+            }),
+            Err(e) => return Err(e),
+        }
+    }
+    let record = BatchRecord {
+        rows,
+        skipped,
+        frames: Some(frames),
+        inputs: None,
+    };
+    Ok((record, planes))
+}
+
+/// The descriptors of decoded images, row after row. Images of one network
+/// batch must share a size, so runs of equal size go through together.
+fn encode_planes(
+    loaded: &Loaded,
+    planes: &[Planar],
+    device: Device,
+    precision: Precision,
+) -> Result<Vec<f32>> {
+    let dim = loaded.manifest.architecture.descriptor_dim();
+    let mut all = Vec::with_capacity(planes.len() * dim as usize);
+    let mut i = 0;
+    while i < planes.len() {
+        let (w, h) = (planes[i].1, planes[i].2);
+        let j = (i..planes.len())
+            .find(|&j| (planes[j].1, planes[j].2) != (w, h))
+            .unwrap_or(planes.len());
+        let mut flat = Vec::with_capacity((j - i) * planes[i].0.len());
+        for pl in &planes[i..j] {
+            flat.extend_from_slice(&pl.0);
+        }
+        let x = Tensor::from_slice(&flat)
+            .view([(j - i) as i64, 3, h as i64, w as i64])
+            .to_device(device);
+        let y = tch::no_grad(|| loaded.encoder.forward_with(&x, precision))
+            .to_device(Device::Cpu)
+            .contiguous();
+        all.extend(Vec::<f32>::try_from(y.view([-1]))?);
+        i = j;
+    }
+    Ok(all)
+}
+
+/// The rows of the finished batches, in order.
+struct Rows {
+    names: Vec<String>,
+    frames: Vec<usize>,
+    skipped: Vec<Skipped>,
+}
+
+/// The `n_batches` finished batches of `pdir` put together in order, their
+/// records checked against their descriptors and the frames against the
+/// `n_images` images; refused when every image was skipped.
+fn assemble(
+    pdir: &Path,
+    n_batches: usize,
+    dim: i64,
+    n_images: usize,
+) -> Result<(Rows, ndarray::Array2<f32>)> {
+    let mut rows = Rows {
+        names: Vec::new(),
+        frames: Vec::new(),
+        skipped: Vec::new(),
+    };
     let mut parts = Vec::new();
-    for bi in 0..batches.len() {
+    for bi in 0..n_batches {
         let p = pdir.join(format!("batch-{bi:06}.json"));
         let rec = read_record(&p)?;
         let a = spl_core::npy::read_f32_2d(&pdir.join(format!("batch-{bi:06}.npy")))?;
@@ -408,15 +549,17 @@ pub fn extract(
                 ),
             });
         }
-        names.extend(rec.rows);
-        frames.extend(f);
-        skipped.extend(rec.skipped);
+        rows.names.extend(rec.rows);
+        rows.frames.extend(f);
+        rows.skipped.extend(rec.skipped);
         parts.push(a);
     }
-    spl_core::frames::check_frames(&frames, names.len()).map_err(|reason| Error::Param {
-        name: "frames".into(),
-        value: pdir.display().to_string(),
-        reason,
+    spl_core::frames::check_frames(&rows.frames, rows.names.len()).map_err(|reason| {
+        Error::Param {
+            name: "frames".into(),
+            value: pdir.display().to_string(),
+            reason,
+        }
     })?;
     let views: Vec<_> = parts.iter().map(|a| a.view()).collect();
     let all = if views.is_empty() {
@@ -427,72 +570,26 @@ pub fn extract(
     if all.nrows() == 0 {
         return Err(Error::Param {
             name: "images".into(),
-            value: images.len().to_string(),
+            value: n_images.to_string(),
             reason: "every image was skipped as unreadable; nothing to write".into(),
         });
     }
-    let total = t0.elapsed().as_secs_f64();
-    let sidecar = Sidecar {
-        format: spl_core::frames::SIDECAR_FORMAT,
-        descriptors: out
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .into_owned(),
-        rows: all.nrows(),
-        dim,
-        dtype: "float32",
-        row_order: "the order of `images`".into(),
-        images: names,
-        frames,
-        skipped,
-        weights: serde_json::json!({
-            "id": loaded.manifest.id,
-            "description": loaded.manifest.description,
-            "paper_weights": loaded.manifest.paper_weights,
-            "manifest": loaded.manifest_path.display().to_string(),
-            "file": loaded.weights_path.display().to_string(),
-            "sha256": weights_sha,
-        }),
-        preprocessing: serde_json::json!({
-            "bayer": opts.bayer,
-            "demosaic": match opts.bayer {
-                Some(_) => "bilinear at full resolution (3x3 mean of each missing colour, clipped at the border), before the resize",
-                None => "none (images read as stored; grey repeated over RGB)",
-            },
-            "resize": opts.resize,
-            "filter": "triangle (bilinear, antialiased when shrinking)",
-            "input": loaded.manifest.input,
-            "batch_size": opts.batch_size,
-        }),
-        precision: opts.precision,
-        precision_reason: opts.precision_reason.clone(),
-        device: match device {
-            Device::Cuda(i) => format!("cuda:{i}"),
-            _ => "cpu".into(),
+    Ok((rows, all))
+}
+
+/// The sidecar's `"preprocessing"`.
+fn preprocessing(loaded: &Loaded, opts: &ExtractOptions) -> serde_json::Value {
+    serde_json::json!({
+        "bayer": opts.bayer,
+        "demosaic": match opts.bayer {
+            Some(_) => "bilinear at full resolution (3x3 mean of each missing colour, clipped at the border), before the resize",
+            None => "none (images read as stored; grey repeated over RGB)",
         },
-        runtime,
-        timings: Timings {
-            seconds_total: total,
-            seconds_decode: t_dec,
-            seconds_network: t_net,
-            images_this_run: done_now,
-            images_per_second: if total > 0.0 {
-                done_now as f64 / total
-            } else {
-                0.0
-            },
-            resumed_batches: resumed,
-            recomputed_batches: recomputed,
-        },
-        spl_version: env!("CARGO_PKG_VERSION"),
-        record: opts.record.clone(),
-    };
-    spl_core::npy::write_f32(out, &all)?;
-    let text = serde_json::to_string_pretty(&sidecar).unwrap();
-    spl_core::write_atomic(&side, |w| w.write_all(text.as_bytes()))?;
-    std::fs::remove_dir_all(&pdir).map_err(|e| Error::io(&pdir, e))?;
-    Ok(sidecar)
+        "resize": opts.resize,
+        "filter": "triangle (bilinear, antialiased when shrinking)",
+        "input": loaded.manifest.input,
+        "batch_size": opts.batch_size,
+    })
 }
 
 #[cfg(test)]
