@@ -142,7 +142,9 @@ data-%:
 	scripts/fetch-data.sh $*
 
 # --- the two commands ------------------------------------------------------------------------
-test: setup build weights data-gardens_point data-nordland_64x32 data-nordland_gps
+# lint first: a tree that is not formatted, has a clippy warning, a file over 900 lines, a function
+# over 150 or an import cycle between the files of a crate fails before any test runs.
+test: setup lint build weights data-gardens_point data-nordland_64x32 data-nordland_gps
 	$(CARGO) test --$(PROFILE) --workspace --no-fail-fast
 
 reproduce: setup build weights data-gardens_point data-nordland_64x32 data-nordland_gps
@@ -162,9 +164,12 @@ fuzz:
 fmt:
 	$(CARGO) fmt --all
 
+# clippy in the release profile, so that its build scripts' outputs are the build's.
 lint: libtorch
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy --$(PROFILE) --workspace --all-targets -- -D warnings
+	python3 scripts/check-layout.py
+	@for c in crates/*/src; do python3 scripts/check-cycles.py $$c || { echo "import cycle between files of $$c" >&2; exit 1; }; done
 
 clean:
 	$(CARGO) clean

@@ -1,9 +1,13 @@
 #!/usr/bin/env python3
 """Lists Rust functions longer than a limit (lines from `fn` to its closing brace), and files over a
-limit, in crates/*/src. A rough brace counter: strings, chars and comments are skipped."""
+limit, in crates/*/src (make lint; issue 30). A rough brace counter: strings, chars and comments are
+skipped. Usage: check-layout.py [FN_LIMIT (150)] [FILE_LIMIT (900)]; exits 1 when one is over,
+except the parsers' opcode loops listed in ALLOWED."""
 import re, sys, pathlib
 FN_LIMIT = int(sys.argv[1]) if len(sys.argv) > 1 else 150
 FILE_LIMIT = int(sys.argv[2]) if len(sys.argv) > 2 else 900
+# A parser's opcode loop reads best as one match.
+ALLOWED = {('crates/spl-eval/src/pickle/machine.rs', 'run')}
 fn_re = re.compile(r'^\s*(pub(\([^)]*\))?\s+)?(const\s+)?(async\s+)?(unsafe\s+)?(extern\s+"C"\s+)?fn\s+(\w+)')
 def strip(line, state):
     out = []; i = 0; n = len(line)
@@ -51,7 +55,7 @@ for f in sorted(pathlib.Path('crates').glob('*/src/**/*.rs')):
                 if stack and stack[-1][2] == depth:
                     name, start, _ = stack.pop()
                     length = no - start + 1
-                    if length > FN_LIMIT:
+                    if length > FN_LIMIT and (str(f), name) not in ALLOWED:
                         print(f'FN {f}:{start} {name}: {length} lines'); bad += 1
                 depth -= 1
             elif ch == ';' and pending and not stack or (ch == ';' and pending and stack and depth == stack[-1][2]):
