@@ -18,28 +18,26 @@ use crate::graph::MethodKind;
 use crate::stage::Stage;
 use crate::tools::{NoiseUnit, PerturbArgs, Perturbation};
 
-/// What a sweep perturbs (its levels are the model's value).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Model {
-    /// Gaussian noise σ, in `unit`.
-    Noise(NoiseUnit),
-    /// Drift rate.
-    Drift,
-    /// Speed ratio, varying by ±`variation` with a period of `period` frames.
-    Speed { variation: f64, period: usize },
-}
-
-/// A perturbation swept over levels.
+/// A perturbation swept over levels. A new kind of sweep over
+/// `spl-perturb`'s options is one of these (its levels and the options at a
+/// level), added to a dataset's list of kinds.
 #[derive(Clone, Debug)]
 pub struct Kind {
-    /// `noise`, `drift` or `speed` (the CSV column and file names).
+    /// `noise`, `drift`, `speed`, … (the CSV column and file names).
     pub key: &'static str,
     /// Axis label, units included.
     pub x_label: String,
     /// Levels, the unperturbed one included.
     pub levels: Vec<f64>,
-    /// The perturbation model.
-    pub model: Model,
+    /// The perturbation at a level.
+    pub at: fn(f64) -> Perturbation,
+    /// Whether it changes which descriptors the query has, or their order
+    /// (the classical methods then run again at every level).
+    pub resamples: bool,
+    /// The level that leaves the query as it is (noise 0, one piece), if
+    /// there is one: every such level of an experiment shares one set of
+    /// stages.
+    pub identity: Option<f64>,
     /// `spl-perturb --seed` of every level.
     pub seed: u64,
 }
@@ -47,13 +45,13 @@ pub struct Kind {
 impl Kind {
     /// Whether the perturbation resamples the descriptors.
     pub fn resamples(&self) -> bool {
-        matches!(self.model, Model::Speed { .. })
+        self.resamples
     }
 
-    /// Whether `level` leaves the query as it is (noise or drift 0), so
-    /// that every such level shares one set of stages.
+    /// Whether `level` leaves the query as it is (noise or drift 0, one
+    /// piece), so that every such level shares one set of stages.
     pub fn is_identity(&self, level: f64) -> bool {
-        !self.resamples() && level == 0.0
+        self.identity == Some(level)
     }
 
     /// `spl-perturb` options for one level (none for an identity level).
@@ -61,17 +59,8 @@ impl Kind {
         if self.is_identity(level) {
             return PerturbArgs::NONE;
         }
-        let perturbation = match self.model {
-            Model::Noise(unit) => Perturbation::Noise { sigma: level, unit },
-            Model::Drift => Perturbation::Drift { rate: level },
-            Model::Speed { variation, period } => Perturbation::Speed {
-                ratio: level,
-                variation,
-                period,
-            },
-        };
         PerturbArgs {
-            perturbation: Some(perturbation),
+            perturbation: Some((self.at)(level)),
             seed: self.seed,
         }
     }
@@ -107,29 +96,46 @@ pub fn kinds(
     drift_levels: Vec<f64>,
     speed_levels: Vec<f64>,
 ) -> Vec<Kind> {
+    let noise: fn(f64) -> Perturbation = match noise_unit {
+        NoiseUnit::Steps => |sigma| Perturbation::Noise {
+            sigma,
+            unit: NoiseUnit::Steps,
+        },
+        NoiseUnit::Native => |sigma| Perturbation::Noise {
+            sigma,
+            unit: NoiseUnit::Native,
+        },
+    };
     vec![
         Kind {
             key: "noise",
             x_label: format!("query position noise σ ({})", noise_unit.label()),
             levels: noise_levels,
-            model: Model::Noise(noise_unit),
+            at: noise,
+            resamples: false,
+            identity: Some(0.0),
             seed: 1,
         },
         Kind {
             key: "drift",
             x_label: "query position drift rate (σ of each step's error / step length)".into(),
             levels: drift_levels,
-            model: Model::Drift,
+            at: |rate| Perturbation::Drift { rate },
+            resamples: false,
+            identity: Some(0.0),
             seed: 2,
         },
         Kind {
             key: "speed",
             x_label: "query speed / reference speed (±25 % variation, period 50 frames)".into(),
             levels: speed_levels,
-            model: Model::Speed {
+            at: |ratio| Perturbation::Speed {
+                ratio,
                 variation: 0.25,
                 period: 50,
             },
+            resamples: true,
+            identity: None,
             seed: 3,
         },
     ]

@@ -179,6 +179,60 @@ pub fn speed_frames(
     Ok(frames)
 }
 
+/// The rows of a traversal of `n` frames cut into `pieces` and played out
+/// of order: `pieces − 1` distinct cut points drawn uniformly from `1..n`,
+/// the pieces shuffled so that neither the first piece comes first nor any
+/// piece is followed by the next, so that the traversal starts mid-route and
+/// jumps `pieces − 1` times (a robot put down elsewhere, or carried). Returns the rows and the
+/// output rows where a piece other than the first starts. `pieces = 1`
+/// gives `0, 1, …, n − 1` and no jump, without a draw.
+///
+/// Errors (naming the value) unless `1 ≤ pieces ≤ n`.
+pub fn piece_rows(n: usize, pieces: usize, rng: &mut impl Rng) -> Result<(Vec<usize>, Vec<usize>)> {
+    if pieces == 0 || pieces > n {
+        return Err(param(
+            "pieces",
+            pieces,
+            format!("must be between 1 and the query's {n} frames (1 = in order)"),
+        ));
+    }
+    if pieces == 1 {
+        return Ok(((0..n).collect(), Vec::new()));
+    }
+    let mut cuts = rand::seq::index::sample(rng, n - 1, pieces - 1).into_vec();
+    for c in &mut cuts {
+        *c += 1;
+    }
+    cuts.sort_unstable();
+    let bounds: Vec<usize> = std::iter::once(0).chain(cuts).chain([n]).collect();
+    // A piece followed by the next one would be no jump: shuffle until no
+    // piece is, and the first is not (100 tries; then in reverse, which is
+    // such an order).
+    let jumps_everywhere = |o: &[usize]| o[0] != 0 && o.windows(2).all(|w| w[1] != w[0] + 1);
+    let mut order: Vec<usize> = (0..pieces).collect();
+    let mut tries = 0;
+    loop {
+        rand::seq::SliceRandom::shuffle(order.as_mut_slice(), rng);
+        tries += 1;
+        if jumps_everywhere(&order) {
+            break;
+        }
+        if tries == 100 {
+            order = (0..pieces).rev().collect();
+            break;
+        }
+    }
+    let mut rows = Vec::with_capacity(n);
+    let mut jumps = Vec::with_capacity(pieces - 1);
+    for (i, &k) in order.iter().enumerate() {
+        if i > 0 {
+            jumps.push(rows.len());
+        }
+        rows.extend(bounds[k]..bounds[k + 1]);
+    }
+    Ok((rows, jumps))
+}
+
 /// Checks the speed parameters, naming them as `names` in errors.
 fn check_speed(
     ratio: f64,
@@ -271,6 +325,9 @@ pub struct Perturbation {
     pub speed_variation: f64,
     /// Output frames per full swing of the speed (> 0).
     pub speed_period: f64,
+    /// Pieces the query is cut into and played out of order, last (1: in
+    /// order); see [`piece_rows`].
+    pub pieces: usize,
     /// Unit of `noise` and `offset`.
     pub unit: Unit,
     /// Seed of every random draw.
@@ -286,6 +343,7 @@ impl Default for Perturbation {
             speed: 1.0,
             speed_variation: 0.0,
             speed_period: 100.0,
+            pieces: 1,
             unit: Unit::Native,
             seed: 0,
         }
@@ -304,6 +362,8 @@ pub struct Perturbed {
     pub true_positions: Array2<f64>,
     /// Original frame index of each output frame.
     pub frames: Vec<usize>,
+    /// Output frames where a piece other than the first starts (`pieces`).
+    pub jumps: Vec<usize>,
     /// What one `unit` of `noise` and `offset` came to in the positions' units:
     /// 1 for [`Unit::Native`], the original positions' [`mean_step`] for [`Unit::Steps`].
     pub scale: f64,
@@ -313,6 +373,7 @@ pub struct Perturbed {
 const STREAM_SPEED: u64 = 1;
 const STREAM_DRIFT: u64 = 2;
 const STREAM_NOISE: u64 = 3;
+const STREAM_PIECES: u64 = 4;
 
 /// Seed of sub-stream `stream` of `seed` (SplitMix64's finaliser over both).
 fn substream_seed(seed: u64, stream: u64) -> u64 {
@@ -331,6 +392,7 @@ impl Perturbation {
             && self.offset == [0.0, 0.0]
             && self.speed == 1.0
             && self.speed_variation == 0.0
+            && self.pieces == 1
     }
 
     /// Checks every field; an error names the field and its value.
@@ -390,7 +452,9 @@ impl Perturbation {
     /// In order: the speed model picks the frames ([`speed_frames`]) and
     /// descriptors and positions are both selected by that one list, so row `i`
     /// of each is original frame `frames[i]`; then drift, noise and offset are
-    /// added to the positions. With [`Unit::Steps`], σ and the offset are
+    /// added to the positions; last, `pieces` cuts the frames into pieces
+    /// played out of order ([`piece_rows`]), positions and descriptors
+    /// together (the positions jump with their frames, as GPS would). With [`Unit::Steps`], σ and the offset are
     /// multiplied by the original positions' [`mean_step`] (recorded as
     /// `scale`). Speed, drift and noise draw from separate generators derived
     /// from `seed`, so changing one component's value leaves the others'
@@ -446,11 +510,14 @@ impl Perturbation {
         let mut noise_rng = StdRng::seed_from_u64(substream_seed(self.seed, STREAM_NOISE));
         add_noise(&mut out, self.noise * scale, &mut noise_rng);
         add_offset(&mut out, [self.offset[0] * scale, self.offset[1] * scale]);
+        let mut pieces_rng = StdRng::seed_from_u64(substream_seed(self.seed, STREAM_PIECES));
+        let (rows, jumps) = piece_rows(frames.len(), self.pieces, &mut pieces_rng)?;
         Ok(Perturbed {
-            descriptors,
-            positions: out,
-            true_positions,
-            frames,
+            descriptors: descriptors.select(Axis(0), &rows),
+            positions: out.select(Axis(0), &rows),
+            true_positions: true_positions.select(Axis(0), &rows),
+            frames: rows.iter().map(|&r| frames[r]).collect(),
+            jumps,
             scale,
         })
     }

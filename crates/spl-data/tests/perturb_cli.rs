@@ -275,6 +275,48 @@ fn slower_query_repeats_frames_and_npy_positions_work() {
     assert_eq!(r.json["frames"]["output_frames_repeated"], 39);
 }
 
+/// `--pieces 3`: every frame once, out of order, the jumps recorded where
+/// the map breaks, descriptors and positions still paired; `--pieces` past
+/// the frames is refused naming the flag.
+#[test]
+fn pieces_play_the_query_out_of_order_and_record_the_jumps() {
+    let f = fixture(30);
+    let out = f.root.join("cut");
+    let args = |out: &Path, pieces: &str| {
+        let mut a = vec![
+            "--descriptors",
+            f.desc.to_str().unwrap(),
+            "--positions",
+            f.pos.to_str().unwrap(),
+        ];
+        a.extend(["--pieces", pieces, "--seed", "7", "--out"]);
+        a.push(out.to_str().unwrap());
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let a = args(&out, "3");
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", text(&o));
+    let r = read_outputs(&out);
+    let frames: Vec<usize> = r.map.iter().map(|&(_, f)| f).collect();
+    let mut sorted = frames.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..30).collect::<Vec<_>>());
+    assert_ne!(frames[0], 0, "starts mid-route");
+    let jumps: Vec<usize> = (1..30)
+        .filter(|&i| frames[i] != frames[i - 1] + 1)
+        .collect();
+    assert_eq!(r.json["jumps"], serde_json::json!(jumps));
+    assert_eq!(jumps.len(), 2);
+    for (i, &k) in frames.iter().enumerate() {
+        assert_eq!(r.d.row(i), f.d.row(k));
+        assert_eq!(r.p.row(i), f.p.row(k));
+    }
+    let a = args(&f.root.join("too-many"), "31");
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--pieces 31"), "{}", text(&o));
+}
+
 #[test]
 fn seeded_runs_are_identical_and_seeds_differ() {
     let f = fixture(60);

@@ -194,11 +194,12 @@ fn plan_sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
             },
         });
     }
-    let kinds = sweep::kinds(
+    let mut kinds = sweep::kinds(
         NoiseUnit::Steps,
         vec![0.0, 1.0, 2.0, 5.0, 10.0, 20.0],
         sweep::DRIFT_LEVELS.to_vec(),
         sweep::SPEED_LEVELS.to_vec(),
     );
+    kinds.push(super::relocalisation::kind(vec![1.0, 2.0, 4.0, 8.0]));
     sweeps::plan_for(p, c, c.pair.title.clone(), learned, kinds)
 }

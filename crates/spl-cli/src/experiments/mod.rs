@@ -16,6 +16,7 @@ mod nordland_64x32;
 mod nordland_full;
 mod nordland_gps;
 mod oxford;
+mod relocalisation;
 pub mod route;
 mod st_lucia;
 mod sweeps;

@@ -232,12 +232,13 @@ fn plan_sweeps(p: &mut Planner, c: &Pairing) -> Result<()> {
     // a good receiver, 500 m a lost one); fewer drift and speed levels than
     // on Gardens Point: each Nordland localisation scores 3,576 × 3,567
     // places.
-    let kinds = sweep::kinds(
+    let mut kinds = sweep::kinds(
         NoiseUnit::Native,
         vec![0.0, 5.0, 20.0, 100.0, 500.0],
         vec![0.0, 0.5, 2.0],
         vec![0.5, 1.0, 2.0],
     );
+    kinds.push(super::relocalisation::kind(vec![1.0, 4.0]));
     sweeps::plan_for(
         p,
         c,

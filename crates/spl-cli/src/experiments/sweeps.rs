@@ -225,7 +225,9 @@ fn plan_level(p: &mut Planner, base: &Base, kind: &Kind, level: f64) -> Result<S
             Some(level_positions.clone()),
         )?);
     }
-    if kind.resamples() {
+    // At the level that leaves the query as it is, the experiment's own
+    // stages stand for the classical methods.
+    if kind.resamples() && !kind.is_identity(level) {
         for c in &base.classical_speed {
             methods.push(match_on_level(p, &tag, &pst, c, None)?);
         }
@@ -498,6 +500,50 @@ mod tests {
         keys.sort();
         keys.dedup();
         assert_eq!(keys.len(), stages.len());
+    }
+
+    /// The relocalisation sweep (a kind added as one file): its one-piece
+    /// level is the unperturbed level of the others, and at each cut query
+    /// every method runs again on `spl-perturb --pieces N`'s output.
+    #[test]
+    fn a_relocalisation_sweep_shares_the_query_in_order_and_reruns_each_method_on_the_cut_ones() {
+        let tmp = tempfile::tempdir().unwrap();
+        let cache = StageCache::new(tmp.path().into(), tmp.path().join("cache"));
+        let mut b = base(&cache);
+        b.kinds
+            .push(super::super::relocalisation::kind(vec![1.0, 4.0]));
+        let (stages, sweeps) = planned(&cache, ToolHashes::default(), &b);
+        let sweep = |key: &str| sweeps.iter().find(|s| s.kind.key == key).unwrap();
+        let (pieces, noise) = (sweep("pieces"), sweep("noise"));
+        assert_eq!(pieces.points[0].1.dir, noise.points[0].1.dir);
+        let stage = |name: &str| {
+            stages
+                .iter()
+                .find(|p| p.stage.name == name)
+                .unwrap_or_else(|| panic!("no stage {name}"))
+        };
+        let Action::Perturb { args, .. } = &stage("perturb-x-pieces-4").action else {
+            panic!("not a perturbation")
+        };
+        assert_eq!(
+            args.to_args(),
+            ["--seed", "4", "--pieces", "4"].map(String::from)
+        );
+        for name in [
+            "localize-x-pieces-4-spl",
+            "match-x-pieces-4-dd",
+            "match-x-pieces-4-fusion",
+        ] {
+            stage(name);
+        }
+        assert!(!stages.iter().any(|p| p.stage.name.contains("pieces-1")));
+        assert_eq!(
+            pieces.classical,
+            vec![(
+                "DD".to_string(),
+                MethodKind::Classical(crate::tools::Matcher::Delta)
+            )]
+        );
     }
 
     fn count_fusion(stages: &[Planned]) -> usize {

@@ -69,6 +69,9 @@ pub enum Perturbation {
         variation: f64,
         period: usize,
     },
+    /// `--pieces N`: the query cut into `count` pieces played out of order
+    /// (it starts mid-route and jumps `count − 1` times).
+    Pieces { count: usize },
 }
 
 /// `spl-perturb` options (the query and output are the stage's); no
@@ -117,6 +120,11 @@ impl PerturbArgs {
                 ];
                 a.extend(seed());
                 a.extend(["--speed".into(), ratio.to_string()]);
+                a
+            }
+            Some(Perturbation::Pieces { count }) => {
+                let mut a = seed().to_vec();
+                a.extend(["--pieces".into(), count.to_string()]);
                 a
             }
         }

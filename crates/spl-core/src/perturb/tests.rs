@@ -569,3 +569,76 @@ fn serde_round_trip_and_defaults() {
     let e = "metres".parse::<Unit>().unwrap_err().to_string();
     assert!(e.contains("unit = metres"), "{e}");
 }
+
+/// Pieces play every frame once, start mid-route, jump `pieces − 1` times
+/// where a piece starts, and are the same for the same seed.
+#[test]
+fn pieces_play_every_frame_once_out_of_order() {
+    for (n, pieces) in [(10, 2), (50, 4), (7, 7), (200, 8)] {
+        for seed in 0..20u64 {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let (rows, jumps) = piece_rows(n, pieces, &mut rng).unwrap();
+            let mut sorted = rows.clone();
+            sorted.sort_unstable();
+            assert_eq!(
+                sorted,
+                (0..n).collect::<Vec<_>>(),
+                "n {n} pieces {pieces} seed {seed}"
+            );
+            assert_ne!(rows[0], 0, "starts mid-route: {rows:?}");
+            assert_eq!(jumps.len(), pieces - 1);
+            // Inside a piece the frames run on; each jump breaks the run.
+            for i in 1..n {
+                let breaks = rows[i] != rows[i - 1] + 1;
+                assert_eq!(
+                    breaks,
+                    jumps.contains(&i),
+                    "row {i} of {rows:?}, jumps {jumps:?}"
+                );
+            }
+            let again = piece_rows(n, pieces, &mut StdRng::seed_from_u64(seed)).unwrap();
+            assert_eq!(again, (rows, jumps));
+        }
+    }
+    let (rows, jumps) = piece_rows(5, 1, &mut StdRng::seed_from_u64(0)).unwrap();
+    assert_eq!((rows, jumps), ((0..5).collect(), Vec::new()));
+    for bad in [0, 6] {
+        let e = piece_rows(5, bad, &mut StdRng::seed_from_u64(0))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("pieces") && e.contains(&bad.to_string()), "{e}");
+    }
+}
+
+/// `apply` cuts last: descriptors, positions and the map to original
+/// frames stay paired, and the other models' draws are those without pieces.
+#[test]
+fn apply_cuts_the_perturbed_query_into_pieces_last() {
+    let n = 40;
+    let d = Array2::from_shape_fn((n, 3), |(t, k)| (t * 10 + k) as f32);
+    let xy = Array2::from_shape_fn((n, 2), |(t, c)| if c == 0 { t as f64 } else { 0.0 });
+    let base = Perturbation {
+        noise: 0.3,
+        seed: 5,
+        ..Perturbation::default()
+    };
+    let whole = base.apply(d.view(), xy.view()).unwrap();
+    let cut = Perturbation {
+        pieces: 3,
+        ..base.clone()
+    }
+    .apply(d.view(), xy.view())
+    .unwrap();
+    assert!(!Perturbation {
+        pieces: 3,
+        ..Perturbation::default()
+    }
+    .is_identity());
+    assert_eq!(cut.jumps.len(), 2);
+    for (i, &f) in cut.frames.iter().enumerate() {
+        assert_eq!(cut.descriptors.row(i), d.row(f));
+        assert_eq!(cut.true_positions.row(i), xy.row(f));
+        // The noise each frame got is the one it gets without pieces.
+        assert_eq!(cut.positions.row(i), whole.positions.row(f));
+    }
+}

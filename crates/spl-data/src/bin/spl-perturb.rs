@@ -3,7 +3,7 @@
 //! ```text
 //! spl-perturb --descriptors Q.npy --positions Q.csv --out DIR
 //!             [--noise SIGMA] [--drift RATE] [--offset DX,DY] [--speed RATIO]
-//!             [--speed-variation V] [--speed-period FRAMES] [--unit native|steps]
+//!             [--speed-variation V] [--speed-period FRAMES] [--pieces N] [--unit native|steps]
 //!             [--seed N] [--force]
 //! ```
 //!
@@ -35,11 +35,17 @@ The models, applied in this order:
            fraction of the step, so it has no unit.
   noise    GPS-like independent Gaussian error, N(0, SIGMA²) on each axis of every frame.
   offset   A constant shift (DX, DY) of every position.
+  pieces   The query is cut into N pieces at seeded points and played in a seeded order that
+           does not start with the first piece: it starts mid-route and jumps N − 1 times (a
+           robot put down elsewhere, or carried). Descriptors and positions move together (the
+           positions jump with their frames, as GPS would); query_map.csv names each output
+           frame's original frame and perturbation.json lists the output frames where a piece
+           starts.
 
 Units (--unit) apply to SIGMA and the offset: `native` takes them in the positions' own units
 (metres for positions in metres); `steps` in mean inter-frame steps of the input positions, for
 synthetic positions whose units mean nothing (Gardens Point's lie in [0,1]). The resolved scale is
-recorded. Speed, drift and noise draw from separate streams of --seed, so changing one model's value
+recorded. Speed, drift, noise and pieces draw from separate streams of --seed, so changing one model's value
 leaves the others' draws unchanged; the same inputs and flags give byte-identical outputs.
 
 Outputs in DIR, written beside it and swapped in together (a kill leaves the previous ones
@@ -109,6 +115,10 @@ struct Cli {
     /// Output frames per full swing of the speed (> 0).
     #[arg(long, value_name = "FRAMES", default_value_t = 100.0)]
     speed_period: f64,
+    /// Cut the query into N pieces played out of order, last (1 = in order; at most the
+    /// frames): it starts mid-route and jumps N − 1 times.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pieces: usize,
     /// Unit of SIGMA and the offset: the positions' own units, or mean inter-frame steps of the
     /// input positions.
     #[arg(long, value_enum, default_value = "native")]
@@ -206,6 +216,7 @@ fn perturbation(cli: &Cli) -> Result<Perturbation> {
         speed: cli.speed,
         speed_variation: cli.speed_variation,
         speed_period: cli.speed_period,
+        pieces: cli.pieces,
         unit: match cli.unit {
             UnitArg::Native => Unit::Native,
             UnitArg::Steps => Unit::Steps,
@@ -370,7 +381,8 @@ fn record_json(
             "offset": [pert.offset[0] * out.scale, pert.offset[1] * out.scale],
             "drift": pert.drift,
         },
-        "order": ["speed", "drift", "noise", "offset"],
+        "order": ["speed", "drift", "noise", "offset", "pieces"],
+        "jumps": out.jumps,
         "speed_model": "t_0 = 0, t_{k+1} = t_k + speed·(1 + speed_variation·sin(2π·k/speed_period + φ)), φ ~ U[0, 2π) from the seed; frame k = round(t_k) while t_k ≤ N − 1",
         "drift_model": "e_0 = 0, e_t = e_{t−1} + N(0, (drift·‖p_t − p_{t−1}‖)²) per axis, steps of the resampled unperturbed positions",
         "inputs": { "descriptors": in_desc, "positions": in_pos },
