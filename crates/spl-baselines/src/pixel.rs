@@ -98,6 +98,10 @@ impl PixelParams {
     }
 }
 
+/// Bumped when the recipe of [`PixelFrontEnd::descriptors`] changes (the
+/// driver keys its pixel-descriptor stages by it).
+pub const DESCRIPTORS_VERSION: u32 = 1;
+
 /// Validated pixel front-end.
 #[derive(Debug, Clone)]
 pub struct PixelFrontEnd {
@@ -191,6 +195,18 @@ impl PixelFrontEnd {
     pub fn load_folder(&self, dir: &Path) -> Result<PixelTraversal> {
         let files = spl_core::images::list_images(dir)?;
         self.load_files(files)
+    }
+
+    /// Pixel descriptors of `files` for the methods that read descriptors
+    /// (the learned models, Delta Descriptors on the 64×32 Nordland
+    /// mirror): this front-end's grey patch-normalised pixels (`127 +
+    /// round(z)`), centred by subtracting 127 (so a pixel is its patch
+    /// z-score), flattened row-major and L2-normalised, `[frames ×
+    /// (width·height)]`. The recipe's version is [`DESCRIPTORS_VERSION`].
+    pub fn descriptors(&self, files: Vec<PathBuf>) -> Result<Array2<f32>> {
+        let t = self.load_files(files)?;
+        let centred = t.pixels.mapv(|p| p - 127.0);
+        Ok(spl_core::l2_normalize_rows(centred.view()))
     }
 
     /// The given images, in the given order, in parallel. All must have one size

@@ -1,25 +1,22 @@
 //! Pixel descriptors for the learned models and Delta Descriptors on the
-//! 64×32 Nordland mirror: OpenSeqSLAM's front-end (grey, 8×8 patch
-//! normalisation to `127 + round(z)`), centred by subtracting 127 (so a
-//! pixel is its patch z-score), flattened row-major and L2-normalised.
+//! 64×32 Nordland mirror, written for a stage: the recipe is
+//! `spl_baselines::PixelFrontEnd::descriptors` (OpenSeqSLAM's front-end at
+//! its defaults, centred, flattened, L2-normalised).
 
 use anyhow::{Context, Result};
 use ndarray::Array2;
 use std::path::{Path, PathBuf};
 
-/// Bumped when the descriptor recipe changes (part of the stage key).
-pub const VERSION: u32 = 1;
+/// The recipe's version (part of the stage key).
+pub const VERSION: u32 = spl_baselines::pixel::DESCRIPTORS_VERSION;
 
 /// Pixel descriptors of `files`, `[frames × (width·height)]`.
 pub fn pixel_descriptors(files: &[PathBuf]) -> Result<Array2<f32>> {
     let fe = spl_baselines::PixelParams::new()
         .check()
         .context("pixel front-end parameters")?;
-    let t = fe
-        .load_files(files.to_vec())
-        .context("pixel front-end on the Nordland images")?;
-    let centred = t.pixels.mapv(|p| p - 127.0);
-    Ok(spl_core::l2_normalize_rows(centred.view()))
+    fe.descriptors(files.to_vec())
+        .context("pixel front-end on the Nordland images")
 }
 
 /// Writes the descriptors of `files` to `out` (`.npy`).
