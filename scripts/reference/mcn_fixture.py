@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference fixture for spl-baselines' MCN (crates/spl-baselines/src/mcn.rs).
+"""Reference fixture for spl-baselines' MCN (crates/spl-baselines/src/mcn/).
 
 Runs two public Python ports, from local checkouts given on the command line
 (this script fetches nothing):
