@@ -106,56 +106,9 @@ fn run() -> Result<()> {
     if let Some(w) = &precision.warning {
         eprintln!("spl-extract: warning: {w}");
     }
-    let resize = match args.resize {
-        ResizeMode::Exact => Resize::Exact {
-            width: args.size,
-            height: args.size,
-        },
-        ResizeMode::ShorterSide => Resize::ShorterSide { size: args.size },
-        ResizeMode::Native => Resize::Native,
-    };
-    resize.check()?;
-    let images = match (&args.images, &args.list) {
-        (Some(dir), _) => spl_core::images::list_images(dir)?,
-        (None, Some(list)) => spl_core::images::read_list(list)?,
-        _ => bail!("give --images DIR or --list FILE"),
-    };
-    // Say when --resize exact squashes the images (their first one stands for all).
-    if let Some(first) = images.first() {
-        if let Ok((w, h)) = image::image_dimensions(first) {
-            let change = resize.aspect_change(w, h);
-            if change > 0.10 {
-                eprintln!(
-                    "spl-extract: warning: --resize exact {s}x{s} changes the aspect ratio of \
-                     {} ({w}x{h}) by {:.0} %; --resize shorter-side keeps it",
-                    first.display(),
-                    change * 100.0,
-                    s = args.size
-                );
-            }
-        }
-    }
-    if args.out.extension().is_none_or(|e| e != "npy") {
-        bail!(
-            "--out {}: the descriptor file must end in .npy",
-            args.out.display()
-        );
-    }
-    let Some(weights_path) = &args.weights else {
-        bail!(
-            "no encoder weights: pass --weights NAME.json or set SPL_WEIGHTS. `make weights` \
-             builds the offline default, models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json \
-             (not the paper's weights; models/README.md lists the others)"
-        );
-    };
-    let mut loaded = weights::load(weights_path, device)
-        .with_context(|| format!("loading weights {}", weights_path.display()))?;
-    if !loaded.manifest.paper_weights {
-        eprintln!(
-            "spl-extract: weights {:?} are NOT the paper's weights: {}",
-            loaded.manifest.id, loaded.manifest.description
-        );
-    }
+    let resize = resize_of(&args)?;
+    let images = images_of(&args, resize)?;
+    let mut loaded = load_weights(&args, device)?;
     record.resolve("precision", precision.used);
     record.resolve("precision_reason", &precision.reason);
     record.resolve("resize", resize);
@@ -170,17 +123,7 @@ fn run() -> Result<()> {
         force: args.force,
         record: Some(record),
     };
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(images.len() as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} images ({per_sec}, eta {eta})",
-        )
-        .expect("valid template"),
-    );
+    let bar = progress_bar(args.quiet, images.len());
     let runtime = serde_json::to_value(&rt)?;
     let sidecar = extract::extract(
         &mut loaded,
@@ -209,4 +152,87 @@ fn run() -> Result<()> {
         extract::sidecar_path(&args.out).display()
     );
     Ok(())
+}
+
+/// `--resize` and `--size`, checked.
+fn resize_of(args: &Args) -> Result<Resize> {
+    let resize = match args.resize {
+        ResizeMode::Exact => Resize::Exact {
+            width: args.size,
+            height: args.size,
+        },
+        ResizeMode::ShorterSide => Resize::ShorterSide { size: args.size },
+        ResizeMode::Native => Resize::Native,
+    };
+    resize.check()?;
+    Ok(resize)
+}
+
+/// The images of `--images` or `--list`, after checking `--out`; says when
+/// `--resize exact` squashes them (their first one stands for all).
+fn images_of(args: &Args, resize: Resize) -> Result<Vec<std::path::PathBuf>> {
+    let images = match (&args.images, &args.list) {
+        (Some(dir), _) => spl_core::images::list_images(dir)?,
+        (None, Some(list)) => spl_core::images::read_list(list)?,
+        _ => bail!("give --images DIR or --list FILE"),
+    };
+    // Say when --resize exact squashes the images (their first one stands for all).
+    if let Some(first) = images.first() {
+        if let Ok((w, h)) = image::image_dimensions(first) {
+            let change = resize.aspect_change(w, h);
+            if change > 0.10 {
+                eprintln!(
+                    "spl-extract: warning: --resize exact {s}x{s} changes the aspect ratio of \
+                     {} ({w}x{h}) by {:.0} %; --resize shorter-side keeps it",
+                    first.display(),
+                    change * 100.0,
+                    s = args.size
+                );
+            }
+        }
+    }
+    if args.out.extension().is_none_or(|e| e != "npy") {
+        bail!(
+            "--out {}: the descriptor file must end in .npy",
+            args.out.display()
+        );
+    }
+    Ok(images)
+}
+
+/// The encoder weights of `--weights` (or `SPL_WEIGHTS`) on `device`, said
+/// when they are not the paper's.
+fn load_weights(args: &Args, device: tch::Device) -> Result<weights::Loaded> {
+    let Some(weights_path) = &args.weights else {
+        bail!(
+            "no encoder weights: pass --weights NAME.json or set SPL_WEIGHTS. `make weights` \
+             builds the offline default, models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json \
+             (not the paper's weights; models/README.md lists the others)"
+        );
+    };
+    let loaded = weights::load(weights_path, device)
+        .with_context(|| format!("loading weights {}", weights_path.display()))?;
+    if !loaded.manifest.paper_weights {
+        eprintln!(
+            "spl-extract: weights {:?} are NOT the paper's weights: {}",
+            loaded.manifest.id, loaded.manifest.description
+        );
+    }
+    Ok(loaded)
+}
+
+/// A progress bar over `n` images (hidden with `--quiet`).
+fn progress_bar(quiet: bool, n: usize) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(n as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} images ({per_sec}, eta {eta})",
+        )
+        .expect("valid template"),
+    );
+    bar
 }
