@@ -146,6 +146,7 @@ data-%:
 # over 150 or an import cycle between the files of a crate fails before any test runs.
 test: setup lint build weights data-gardens_point data-nordland_64x32 data-nordland_gps
 	$(CARGO) test --$(PROFILE) --workspace --no-fail-fast
+	bash scripts/gpu-check.sh --cpu-only
 
 reproduce: setup build weights data-gardens_point data-nordland_64x32 data-nordland_gps
 	$(BIN)/spl reproduce --out results --gp-epochs 50

@@ -25,12 +25,12 @@ out=$(mktemp)
 load=$(cut -d" " -f1-3 /proc/loadavg)
 started=$(date -u +%Y-%m-%dT%H:%MZ)
 t0=$(date +%s)
-{
-  "$root/target/release/examples/bench_encoder" "$weights" "$images" "$repeats" "$batches" "$precisions"
-  if [ "$torch_side" != 0 ]; then
-    "$py" scripts/reference/bench_encoder_torch.py "$weights" "$images" "$repeats"
-  fi
-} | tee "$out"
+"$root/target/release/examples/bench_encoder" "$weights" "$images" "$repeats" "$batches" "$precisions" | tee "$out"
+if [ "$torch_side" != 0 ]; then
+  # The input normalisation as spl applies it, read by the PyTorch side too.
+  norm=$(grep '"normalisation"' "$out")
+  "$py" scripts/reference/bench_encoder_torch.py "$weights" "$images" "$repeats" "$norm" | tee -a "$out"
+fi
 secs=$(( $(date +%s) - t0 ))
 model=$(lscpu | sed -n 's/^Model name: *//p')
 slug=$(echo "$model" | sed -e 's/([RrTtMm]*)//g' | tr 'A-Z' 'a-z' | sed -e 's/[^a-z0-9]\{1,\}/-/g' -e 's/^-//' -e 's/-$//')
@@ -66,7 +66,7 @@ for l in open('$out'):
 import json
 for l in open('$out'):
     r = json.loads(l)
-    if 'cpu' not in r:
+    if 'impl' in r:
         print(f\"| {r['impl']} | {r['precision'].lower()} | {r['batch']} | {r['images_per_s']:.2f} | {r['threads']} |\")"
 } > "$md"
 rm -f "$out"

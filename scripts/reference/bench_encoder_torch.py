@@ -2,7 +2,10 @@
 """PyTorch eager side of the encoder benchmark: the same VGG16-NetVLAD network, the same weights
 (loaded from spl's safetensors) and the same preprocessed real images, timed the same way.
 
-Usage: bench_encoder_torch.py WEIGHTS.json IMAGE_DIR [REPEATS]
+Usage: bench_encoder_torch.py WEIGHTS.json IMAGE_DIR REPEATS NORMALISATION_JSON
+
+NORMALISATION_JSON is the `normalisation` line spl's side printed (channel order, scale, mean, std
+of the weights' input normalisation as spl applies it), so both sides read one description of it.
 """
 import json
 import os
@@ -37,21 +40,25 @@ def forward(sd, convs, x, k):
     return F.normalize(v, dim=1)
 
 
-def preprocess(path, mean):
+def preprocess(path, norm):
+    """An image as spl feeds it: 224x224, (pixel * scale - mean) / std per channel, in its order."""
     img = Image.open(path).convert("RGB").resize((224, 224), Image.BILINEAR)
-    a = np.asarray(img, dtype=np.float32)[:, :, ::-1] - np.array(mean, dtype=np.float32)
+    a = np.asarray(img, dtype=np.float32)
+    if norm["channels"] == "bgr":
+        a = a[:, :, ::-1]
+    a = (a * np.float32(norm["scale"]) - np.array(norm["mean"], dtype=np.float32)) / np.array(norm["std"], dtype=np.float32)
     return torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1)))
 
 
 def main():
     wpath, d = sys.argv[1], sys.argv[2]
-    repeats = int(sys.argv[3]) if len(sys.argv) > 3 else 3
+    repeats = int(sys.argv[3])
+    norm = json.loads(sys.argv[4])["normalisation"]
     m = json.load(open(wpath))
     sd = load_file(os.path.join(os.path.dirname(wpath), m["weights_file"]))
     k = m["architecture"]["clusters"]
-    mean = m["input"]["mean"]
     names = sorted(os.listdir(d))[:16]
-    imgs = torch.stack([preprocess(os.path.join(d, n), mean) for n in names])
+    imgs = torch.stack([preprocess(os.path.join(d, n), norm) for n in names])
     convs = sorted({int(kk.split(".")[1]) for kk in sd if kk.startswith("encoder.")})
     for precision in ("Fp32", "Bf16"):
         if precision == "Bf16":

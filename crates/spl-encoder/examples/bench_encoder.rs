@@ -8,9 +8,11 @@
 //! `fp32,bf16`). Prints first one JSON line `{"cpu": …}` with the CPU's model
 //! and the instruction sets that decide which kernels run (bf16 is fast only
 //! with AMX or AVX512-BF16), and what `--precision auto` picks on it, then
-//! one JSON line per (precision, batch size).
+//! `{"normalisation": …}`: the weights' input normalisation as this crate
+//! applies it (channel order, scale, mean, std: the one description the
+//! PyTorch side reads), then one JSON line per (precision, batch size).
 
-use spl_encoder::preprocess::load_batch;
+use spl_encoder::preprocess::{load_batch, InputNorm, IMAGENET_MEAN, IMAGENET_STD};
 use spl_encoder::{resolve_precision, weights, Precision, PrecisionChoice, Resize};
 use std::time::Instant;
 
@@ -50,6 +52,8 @@ fn main() {
         })
     );
     eprintln!("bench_encoder: CPU {}; {}", rt.cpu.summary(), auto.reason);
+    let manifest = weights::load(std::path::Path::new(w), device).unwrap().manifest;
+    println!("{}", serde_json::json!({ "normalisation": normalisation(&manifest.input) }));
     let images = spl_core::images::list_images(std::path::Path::new(dir)).unwrap();
     for precision in precisions {
         let mut l = weights::load(std::path::Path::new(w), device).unwrap();
@@ -79,5 +83,18 @@ fn main() {
                 rt.threads
             );
         }
+    }
+}
+
+/// How `norm` maps an 8-bit pixel `p` of channel `c` (in `channels` order)
+/// to the network's input: `(p · scale − mean[c]) / std[c]`.
+fn normalisation(norm: &InputNorm) -> serde_json::Value {
+    match norm {
+        InputNorm::ImagenetRgb => serde_json::json!({
+            "channels": "rgb", "scale": 1.0 / 255.0, "mean": IMAGENET_MEAN, "std": IMAGENET_STD,
+        }),
+        InputNorm::CaffeBgr { mean } => serde_json::json!({
+            "channels": "bgr", "scale": 1.0, "mean": mean, "std": [1.0, 1.0, 1.0],
+        }),
     }
 }
