@@ -120,6 +120,10 @@ pub struct EvalSettings {
     pub sweep_tolerances: Vec<Tolerance>,
     /// Delta-style recall@1 against tolerance (SPEC §5: 0…49 frames).
     pub delta_tolerances: Vec<Tolerance>,
+    /// Where the query jumps, for the frames each method needs to
+    /// relocalise (none: the query runs in order).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jumps: Option<crate::relocalisation::Jumps>,
 }
 
 impl EvalSettings {
@@ -145,6 +149,7 @@ impl EvalSettings {
             table_tolerances: table,
             sweep_tolerances: sweep,
             delta_tolerances: delta,
+            jumps: None,
         }
     }
 }
@@ -168,6 +173,9 @@ pub struct MethodResult {
     pub table: Vec<SweepPoint>,
     pub sweep: Vec<SweepPoint>,
     pub delta: Vec<(Tolerance, f64)>,
+    /// Frames to relocalise after each jump ([`EvalSettings::jumps`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relocalisation: Option<crate::relocalisation::Relocalisation>,
 }
 
 /// The result of [`evaluate`].
@@ -281,6 +289,10 @@ pub fn evaluate(
                     &queries,
                     &settings.delta_tolerances,
                 )?,
+                relocalisation: settings
+                    .jumps
+                    .as_ref()
+                    .map(|j| crate::relocalisation::relocalisation(&m.matches, gt, j)),
                 pr,
             })
         })

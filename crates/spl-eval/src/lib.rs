@@ -20,6 +20,7 @@ pub mod ground_truth;
 pub mod pr;
 pub mod queries;
 pub mod recall;
+pub mod relocalisation;
 pub mod truth;
 
 #[cfg(test)]

@@ -70,6 +70,7 @@ impl Report {
             let _ = writeln!(s, " {} / {} |", m.matched_in_set, m.matched_in_traversal);
         }
         s.push_str(&single_run_tables(self));
+        s.push_str(&relocalisation_table(ev));
         let _ = writeln!(s, "\n## Inputs\n");
         let _ = writeln!(s, "| Method | Role | Path | SHA-256 | Bytes |");
         let _ = writeln!(s, "|---|---|---|---|---:|");
@@ -88,4 +89,37 @@ impl Report {
         }
         s
     }
+}
+
+/// Frames to relocalise after each jump, per method (nothing when the query
+/// runs in order).
+fn relocalisation_table(ev: &crate::Evaluation) -> String {
+    let Some(j) = &ev.settings.jumps else {
+        return String::new();
+    };
+    let mut s = format!(
+        "\n## Relocalisation\n\nThe query jumps at frames {}; frames after each jump until the first of {} consecutive correct matches at tolerance {} (– not within that piece).\n\n| Method | median | worst | lost | after each jump |\n|---|---:|---:|---:|---|\n",
+        j.at.iter().map(|f| f.to_string()).collect::<Vec<_>>().join(", "),
+        j.run,
+        ev.ground_truth.tolerance
+    );
+    let dash = |v: Option<String>| v.unwrap_or_else(|| "–".into());
+    for m in &ev.methods {
+        let Some(r) = &m.relocalisation else { continue };
+        let each: Vec<String> = r
+            .frames
+            .iter()
+            .map(|f| dash(f.map(|v| v.to_string())))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            m.label,
+            dash(r.median.map(|v| format!("{v:.1}"))),
+            dash(r.worst.map(|v| v.to_string())),
+            r.lost,
+            each.join(" ")
+        );
+    }
+    s
 }

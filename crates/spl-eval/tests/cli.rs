@@ -784,3 +784,78 @@ fn a_positions_file_too_short_for_the_methods_is_named() {
         assert!(stderr(&o).contains(flag), "{}", stderr(&o));
     }
 }
+
+/// `--jumps` (a perturbation.json's list): per method, the frames to the
+/// first 3 consecutive correct matches after the start and after each jump,
+/// in metrics.json and report.md; a jump past the query is refused by name.
+#[test]
+fn jumps_give_the_frames_each_method_needs_to_relocalise() {
+    let d = tempfile::tempdir().unwrap();
+    fixture(d.path());
+    std::fs::write(
+        d.path().join("perturbation.json"),
+        "{\"tool\": \"spl-perturb\", \"jumps\": [18, 25]}\n",
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "evaluate",
+            "--method",
+            "SPL=perfect",
+            "--matches",
+            "SeqSLAM=seq.csv",
+            "--tolerance",
+            "0",
+            "--jumps",
+            "perturbation.json",
+            "--relocalised-after",
+            "3",
+            "--no-figures",
+            "--out",
+            "eval",
+        ],
+        d.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = Report::read_json(&d.path().join("eval/metrics.json")).unwrap();
+    let frames = |label: &str| {
+        let m = r
+            .evaluation
+            .methods
+            .iter()
+            .find(|m| m.label == label)
+            .unwrap();
+        m.relocalisation.as_ref().unwrap().frames.clone()
+    };
+    assert_eq!(frames("SPL"), vec![Some(0), Some(0), Some(0)]);
+    // SeqSLAM matches nothing before query 4 and query 20 wrongly: its
+    // run of 3 after the jump at 18 starts at 21.
+    assert_eq!(frames("SeqSLAM"), vec![Some(4), Some(3), Some(0)]);
+    let md = std::fs::read_to_string(d.path().join("eval/report.md")).unwrap();
+    assert!(
+        md.contains("## Relocalisation") && md.contains("| SeqSLAM | 3.0 | 4 | 0 | 4 3 0 |"),
+        "{md}"
+    );
+    std::fs::write(d.path().join("far.json"), "[40]").unwrap();
+    let o = run(
+        &[
+            "evaluate",
+            "--method",
+            "SPL=perfect",
+            "--tolerance",
+            "0",
+            "--jumps",
+            "far.json",
+            "--no-figures",
+            "--out",
+            "far",
+        ],
+        d.path(),
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("far.json") && stderr(&o).contains("40"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -66,6 +66,15 @@ pub(crate) struct EvaluateArgs {
     #[arg(long, value_delimiter = ',', default_value = "1,5,10,20")]
     pub(crate) recall_k: Vec<usize>,
 
+    /// Where the query jumps (a query cut into pieces, `spl-perturb --pieces`): its
+    /// perturbation.json (the `jumps` it lists) or a JSON list of query frames. Adds, per
+    /// method, the frames it needs to relocalise after each jump (and after the query's start).
+    #[arg(long, value_name = "FILE")]
+    pub(crate) jumps: Option<PathBuf>,
+    /// Consecutive correct matches that count as relocalised (with --jumps).
+    #[arg(long, value_name = "N", default_value_t = spl_eval::relocalisation::DEFAULT_RUN, requires = "jumps")]
+    pub(crate) relocalised_after: usize,
+
     #[command(flatten)]
     pub(crate) experiment: ExperimentArgs,
 

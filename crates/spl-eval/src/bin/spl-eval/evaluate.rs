@@ -50,6 +50,14 @@ pub(crate) fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     let mut settings = EvalSettings::paper(&gt);
     settings.convention = a.convention();
     settings.recall_ks = a.recall_k.clone();
+    if let Some(p) = &a.jumps {
+        let n_query = methods[0].matches.best.len();
+        let at = read_jumps(p)?;
+        inputs.push(InputFile::hash("", "jumps", p)?);
+        let j = spl_eval::relocalisation::Jumps::new(at, a.relocalised_after, n_query)
+            .with_context(|| format!("--jumps {}", p.display()))?;
+        settings.jumps = Some(j);
+    }
     clock.lap("load inputs (read, sha256)");
     let evaluation = spl_eval::evaluate(&methods, &gt, &selection, &settings)?;
     record.resolve("tolerance", gt.tolerance());
@@ -101,6 +109,30 @@ pub(crate) fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     clock.lap("render and write outputs");
     print_summary(&report, &files);
     Ok(())
+}
+
+/// The query frames where a piece starts: the `jumps` of a perturbation.json,
+/// or a JSON list.
+fn read_jumps(p: &Path) -> Result<Vec<usize>> {
+    let bytes = std::fs::metadata(p)
+        .with_context(|| format!("--jumps {}", p.display()))?
+        .len();
+    if bytes > 64 << 20 {
+        bail!(
+            "--jumps {}: {bytes} bytes, more than a list of jumps needs (64 MiB)",
+            p.display()
+        );
+    }
+    let text = std::fs::read_to_string(p).with_context(|| format!("--jumps {}", p.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("--jumps {}: not JSON", p.display()))?;
+    let list = v.get("jumps").unwrap_or(&v);
+    serde_json::from_value(list.clone()).with_context(|| {
+        format!(
+            "--jumps {}: needs a list of query frames, or an object whose `jumps` is one",
+            p.display()
+        )
+    })
 }
 
 /// The evaluated queries: `--queries-file`, else `--queries`; explicit sets
