@@ -69,6 +69,7 @@ fn sweep(o: &mut String, sw: &Sweep, run_dir: &Path, failed: &mut Vec<Failure>) 
         let _ = writeln!(o);
     }
     let _ = writeln!(o);
+    relocalisation(o, sw, &reports, &labels);
     for learned in labels.iter().filter(|l| select::is_learned_spl(sw, l)) {
         for &t in &TOLERANCES {
             let _ = writeln!(
@@ -180,6 +181,67 @@ fn fusion_verdict(sw: &Sweep, reports: &[(f64, Option<Report>)], fused: &str, t:
 }
 
 /// The best classical method of a level at ±`t` frames: its AUC and label.
+/// The frames each method needs to relocalise after the jumps of each cut
+/// query (`spl-eval --jumps`): median / worst, and how many jumps it did not
+/// recover from within the piece; nothing when no level has them.
+fn relocalisation(
+    o: &mut String,
+    sw: &Sweep,
+    reports: &[(f64, Option<Report>)],
+    labels: &[String],
+) {
+    let with: Vec<(f64, &Report)> = reports
+        .iter()
+        .filter_map(|(l, r)| r.as_ref().map(|r| (*l, r)))
+        .filter(|(_, r)| r.evaluation.settings.jumps.is_some())
+        .collect();
+    let Some((_, first)) = with.first() else {
+        return;
+    };
+    let run = first
+        .evaluation
+        .settings
+        .jumps
+        .as_ref()
+        .map_or(0, |j| j.run);
+    let _ = writeln!(
+        o,
+        "Frames to relocalise after the query's start and each jump (to the first of {run} consecutive correct matches at the evaluation's tolerance; median / worst, and the jumps after which the method did not relocalise within the piece):\n"
+    );
+    let _ = write!(o, "| Method |");
+    for (l, _) in &with {
+        let _ = write!(o, " {} = {l} |", sw.kind.key);
+    }
+    let _ = writeln!(o, "\n|---|{}", "---|".repeat(with.len()));
+    for label in labels {
+        let _ = write!(o, "| {label} |");
+        for (_, r) in &with {
+            let cell = r
+                .evaluation
+                .methods
+                .iter()
+                .find(|m| &m.label == label)
+                .and_then(|m| m.relocalisation.as_ref())
+                .map_or("–".to_string(), |x| {
+                    let dash = |v: Option<String>| v.unwrap_or_else(|| "–".into());
+                    format!(
+                        "{} / {}{}",
+                        dash(x.median.map(|v| format!("{v:.0}"))),
+                        dash(x.worst.map(|v| v.to_string())),
+                        if x.lost > 0 {
+                            format!(" ({} lost)", x.lost)
+                        } else {
+                            String::new()
+                        }
+                    )
+                });
+            let _ = write!(o, " {cell} |");
+        }
+        let _ = writeln!(o);
+    }
+    let _ = writeln!(o);
+}
+
 /// The fusion filter's own rows (`Fusion-descriptors-only`, not in the
 /// paper) are sweep references too, but not classical methods: they are
 /// left out, so "the best classical method" is one of the paper's.
@@ -425,5 +487,32 @@ mod tests {
         let mut failed = Vec::new();
         section(&mut o, &[], Path::new("/nonexistent"), &mut failed);
         assert!(o.is_empty() && failed.is_empty(), "{o}");
+    }
+
+    /// A cut query's evaluation (`--jumps`) gets a table of the frames each
+    /// method needs to relocalise: median / worst, and the jumps it lost.
+    #[test]
+    fn the_frames_to_relocalise_are_tabled_for_the_levels_that_have_them() {
+        use spl_eval::relocalisation::{Jumps, Relocalisation};
+        let sw = super::super::fixtures::sweep(&[]);
+        let mut cut = report(&[("SPL", 20), ("ABLE", 10)]);
+        cut.evaluation.settings.jumps = Some(Jumps::new(vec![5, 12], 10, 20).unwrap());
+        cut.evaluation.methods[0].relocalisation = Some(Relocalisation {
+            frames: vec![Some(3), None, Some(7)],
+            median: Some(5.0),
+            worst: Some(7),
+            lost: 1,
+        });
+        let reports = vec![(1.0, Some(report(&[("SPL", 20)]))), (4.0, Some(cut))];
+        let labels = vec!["SPL".to_string(), "ABLE".to_string()];
+        let mut o = String::new();
+        relocalisation(&mut o, &sw, &reports, &labels);
+        assert!(o.contains("first of 10 consecutive correct matches"), "{o}");
+        assert!(o.contains("| Method | noise = 4 |"), "{o}");
+        assert!(o.contains("| SPL | 5 / 7 (1 lost) |"), "{o}");
+        assert!(o.contains("| ABLE | – |"), "{o}");
+        let mut none = String::new();
+        relocalisation(&mut none, &sw, &reports[..1], &labels);
+        assert!(none.is_empty(), "{none}");
     }
 }
