@@ -1101,3 +1101,115 @@ fn spl_run_on_a_ten_image_route_reports_what_could_run() {
         assert!((0.0..=100.0).contains(&auc), "{row:?}");
     }
 }
+
+/// Issue 31: `spl run` on `.npy` descriptors (the reference's float32, the
+/// query's float64) gives exactly the numbers of `spl run` on the images
+/// that made them — the learned models and every classical method that
+/// reads descriptors — and says where the descriptors came from; the
+/// method on pixels is listed as not run, and no weights are claimed.
+#[test]
+fn spl_run_on_descriptors_gives_the_numbers_of_the_images_that_made_them() {
+    let tmp = work_dir("spl-run-descriptors");
+    let bin = snapshot_tools(&tmp.path().join("bin"));
+    let frames = 16;
+    write_traversal(&tmp.path().join("day"), frames, 0, 64, 48);
+    write_traversal(&tmp.path().join("night"), frames, 2, 64, 48);
+    write_positions(&tmp.path().join("day.csv"), frames);
+    write_positions(&tmp.path().join("night.csv"), frames);
+    // The evaluation's metrics of a run into `out` with `sides`.
+    let spl_run = |out: &str, sides: &[&str]| {
+        let mut c = std::process::Command::new(bin.join("spl"));
+        c.env_remove("SPL_WEIGHTS")
+            .current_dir(tmp.path())
+            .arg("run")
+            .args(sides)
+            .args(["--reference-positions", "day.csv"])
+            .args(["--query-positions", "night.csv"])
+            .args(["--out", out, "--run", "r", "--epochs", "2", "--tw", "4"])
+            .args(["--device", "cpu", "--jobs", "2"])
+            .arg("--weights")
+            .arg(default_weights())
+            .arg("--bin-dir")
+            .arg(&bin);
+        run_ok(&mut c);
+        let report = std::fs::read_to_string(tmp.path().join(out).join("r/REPORT.md")).unwrap();
+        let eval = stage_in(&tmp.path().join(out), "eval-route-").unwrap();
+        (report, json(&eval.join("metrics.json")))
+    };
+    let (_, from_images) = spl_run("images", &["--reference", "day", "--query", "night"]);
+    let extracted = |side: &str| {
+        stage_in(
+            &tmp.path().join("images"),
+            &format!("extract-route-{side}-"),
+        )
+        .expect("the extraction stage")
+        .join("descriptors.npy")
+    };
+    std::fs::copy(extracted("reference"), tmp.path().join("day.npy")).unwrap();
+    let query = npy(&extracted("query")).mapv(f64::from);
+    spl_core::npy::write_f64(&tmp.path().join("night.npy"), &query).unwrap();
+    let (report, from_npy) = spl_run(
+        "npy",
+        &[
+            "--reference-descriptors",
+            "day.npy",
+            "--query-descriptors",
+            "night.npy",
+        ],
+    );
+    assert!(
+        stage_in(&tmp.path().join("npy"), "extract-").is_none(),
+        "descriptors given were extracted"
+    );
+    let methods = |m: &serde_json::Value| -> Vec<(String, f64)> {
+        m["evaluation"]["methods"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| {
+                (
+                    m["label"].as_str().unwrap().to_string(),
+                    m["auc"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let want: Vec<(String, f64)> = methods(&from_images)
+        .into_iter()
+        .filter(|(label, _)| label != "SeqSLAM-SAD-pixels")
+        .collect();
+    assert_eq!(want.len(), 15, "{want:?}");
+    assert_eq!(methods(&from_npy), want);
+    assert_eq!(
+        from_npy["evaluation"]["queries"],
+        from_images["evaluation"]["queries"]
+    );
+    let dim = query.ncols();
+    for said in [
+        format!(
+            "descriptors given: reference {}",
+            tmp.path().join("day.npy").display()
+        ),
+        format!(
+            "-d float32), query {}",
+            tmp.path().join("night.npy").display()
+        ),
+        format!("{dim}-d float64)"),
+        "**Weights**: none used (the descriptors were given, not extracted)".to_string(),
+        "**SeqSLAM-SAD-pixels on day → night** — skipped: it reads the images themselves".into(),
+    ] {
+        assert!(
+            report.contains(&said),
+            "the report does not say `{said}`:\n{report}"
+        );
+    }
+    assert!(!report.contains("NOT the paper's weights"), "{report}");
+}
+
+/// The stage of `out`'s cache whose folder name starts with `prefix`.
+fn stage_in(out: &Path, prefix: &str) -> Option<std::path::PathBuf> {
+    std::fs::read_dir(out.join("cache"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.file_name().unwrap().to_string_lossy().starts_with(prefix))
+}

@@ -1,19 +1,27 @@
 //! A traversal's inputs as the tools read them: its images in frame order,
-//! a folder holding exactly those images, and its positions file.
+//! a folder holding exactly those images, descriptors given in a file (a
+//! route of `spl run`), and its positions file.
 
 use crate::stage::{Output, StageCache};
-use anyhow::{Context, Result};
-use std::path::PathBuf;
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
 
 /// A loaded traversal's inputs on disk.
 pub(crate) struct TraversalInputs {
-    /// Image files in frame order.
+    /// Image files in frame order (none for a route side given as
+    /// descriptors alone).
     pub images: Vec<PathBuf>,
     /// A folder holding exactly these images in frame order (for the tools
     /// that read an image folder): their own folder when it holds nothing
-    /// else, else a folder of links under the cache's `inputs/`.
-    pub image_dir: PathBuf,
+    /// else, else a folder of links under the cache's `inputs/`; `None`
+    /// without images.
+    pub image_dir: Option<PathBuf>,
+    /// The images' digest (empty without images).
     pub images_sha: String,
+    /// The traversal's frames: its images, or its given descriptors' rows.
+    pub frames: usize,
+    /// Descriptors given in a file (`spl run --reference-descriptors`).
+    pub given: Option<GivenDescriptors>,
     /// The positions file the tools read; `None` for a route without positions.
     pub positions: Option<PositionsFile>,
     /// The positions written, `[frames × 2]` (`[0 × 2]` without positions).
@@ -34,15 +42,104 @@ impl PositionsFile {
     }
 }
 
+/// A `[frames × D]` `.npy` file of descriptors given to `spl run`, checked.
+#[derive(Clone, Debug)]
+pub(crate) struct GivenDescriptors {
+    pub path: PathBuf,
+    pub sha: String,
+    pub rows: usize,
+    pub dim: usize,
+    /// The file's dtype as numpy names it (`float32`, `float64`).
+    pub dtype: &'static str,
+}
+
+impl GivenDescriptors {
+    /// The file as a stage input (named in keys by its sha256). The tools
+    /// read float64 as float32, as they read every descriptor file.
+    pub fn input(&self) -> Output {
+        Output::outside(self.path.clone(), &self.sha)
+    }
+
+    /// `FILE (sha256 0123456789ab…, 4096-d float32)`, for the report.
+    pub fn line(&self) -> String {
+        format!(
+            "{} (sha256 {}…, {}-d {})",
+            self.path.display(),
+            &self.sha[..12],
+            self.dim,
+            self.dtype
+        )
+    }
+}
+
+/// Reads the descriptors `flag` names and checks them: a float `.npy` of
+/// two dimensions whose every row is finite and not all zeros (a zero row
+/// has no direction, so cosine distances of it are undefined).
+pub(crate) fn read_given(cache: &StageCache, flag: &str, path: &Path) -> Result<GivenDescriptors> {
+    let name = || format!("{flag} {}", path.display());
+    let bytes = std::fs::read(path).with_context(name)?;
+    let header = spl_core::npy::raw_header(path, &bytes).with_context(name)?;
+    let dtype = match header.descr.trim_start_matches(['<', '=']) {
+        "f4" => "float32",
+        "f8" => "float64",
+        other => bail!(
+            "{}: dtype {other}; descriptors are float32 or float64 [frames × D]",
+            name()
+        ),
+    };
+    let a = spl_core::npy::parse_f64(path, &bytes).with_context(name)?;
+    if a.ndim() != 2 {
+        bail!(
+            "{}: shape {:?}; descriptors are one row per frame, [frames × D]",
+            name(),
+            a.shape()
+        );
+    }
+    let (rows, dim) = (a.shape()[0], a.shape()[1]);
+    if dim == 0 {
+        bail!("{}: rows of 0 values", name());
+    }
+    for (i, row) in a.outer_iter().enumerate() {
+        if let Some((k, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            bail!(
+                "{}: row {i} (frame {i}) is not finite: {v} at column {k}",
+                name()
+            );
+        }
+        if row.iter().all(|v| *v == 0.0) {
+            bail!(
+                "{}: row {i} (frame {i}) is all zeros; a descriptor needs a direction (cosine distances of a zero row are undefined)",
+                name()
+            );
+        }
+    }
+    Ok(GivenDescriptors {
+        sha: cache.file_sha(path).with_context(name)?,
+        path: path.to_path_buf(),
+        rows,
+        dim,
+        dtype,
+    })
+}
+
 impl TraversalInputs {
+    /// The image folder, or an error saying that `what` needs one.
+    pub fn image_folder(&self, what: &str) -> Result<&PathBuf> {
+        self.image_dir
+            .as_ref()
+            .with_context(|| format!("{what} needs images, and this traversal has none"))
+    }
+
     /// The positions as a stage input, when the traversal has them.
     pub fn positions_input(&self) -> Option<Output> {
         self.positions.as_ref().map(PositionsFile::input)
     }
 
-    /// The image folder as a stage input (named in keys by the images' digest).
-    pub fn images_input(&self) -> Output {
-        Output::outside(self.image_dir.clone(), &self.images_sha)
+    /// The image folder as a stage input (named in keys by the images'
+    /// digest), when the traversal has images.
+    pub fn images_input(&self) -> Option<Output> {
+        let dir = self.image_dir.as_ref()?;
+        Some(Output::outside(dir.clone(), &self.images_sha))
     }
 
     /// The positions file, or an error saying that `what` needs one.
@@ -124,25 +221,52 @@ pub(crate) fn prepare(
     t: spl_data::Traversal,
     projection: Option<&spl_data::LocalProjection>,
 ) -> Result<TraversalInputs> {
-    let (positions, xy) = match &t.positions {
+    let frames = Frames {
+        images: t.images,
+        given: None,
+        positions: t.positions,
+    };
+    prepare_frames(cache, (dataset, traversal), frames, projection)
+}
+
+/// A traversal's frames before [`prepare_frames`]: its images (possibly
+/// none), its given descriptors and its positions, already checked to have
+/// one entry per frame.
+pub(crate) struct Frames {
+    pub images: Vec<PathBuf>,
+    pub given: Option<GivenDescriptors>,
+    pub positions: Option<spl_data::Positions>,
+}
+
+/// [`prepare`] of frames that may have no images (descriptors given).
+pub(crate) fn prepare_frames(
+    cache: &StageCache,
+    (dataset, traversal): (&str, &str),
+    f: Frames,
+    projection: Option<&spl_data::LocalProjection>,
+) -> Result<TraversalInputs> {
+    let (positions, xy) = match &f.positions {
         Some(pos) => {
             let file = write_positions(cache, dataset, traversal, pos, projection)?;
             (Some(file.0), file.1)
         }
         None => (None, ndarray::Array2::zeros((0, 2))),
     };
-    let images_sha = cache.files_sha(&t.images)?;
-    let image_dir = image_folder(
-        cache,
-        &format!("{dataset}-{traversal}"),
-        &t.images,
-        &images_sha,
-    )?;
+    let (images_sha, image_dir) = if f.images.is_empty() {
+        (String::new(), None)
+    } else {
+        let sha = cache.files_sha(&f.images)?;
+        let name = format!("{dataset}-{traversal}");
+        let dir = image_folder(cache, &name, &f.images, &sha)?;
+        (sha, Some(dir))
+    };
     Ok(TraversalInputs {
         images_sha,
         positions,
         image_dir,
-        images: t.images,
+        frames: f.given.as_ref().map_or(f.images.len(), |g| g.rows),
+        given: f.given,
+        images: f.images,
         xy,
     })
 }

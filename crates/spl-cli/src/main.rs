@@ -45,10 +45,13 @@ enum Cmd {
     /// OUT/RUN/REPORT.md; stages are cached in OUT/cache/ by the hash of their
     /// inputs, so a second run reuses them and an interrupted one resumes.
     Reproduce(ReproduceArgs),
-    /// Your own route: two folders of images to one report.
+    /// Your own route: two folders of images (or two files of descriptors) to one report.
     ///
     /// Extracts VGG16-NetVLAD descriptors of both folders (images in natural
-    /// order of their names), trains the learned models the inputs allow on
+    /// order of their names) — or reads them from --reference-descriptors and
+    /// --query-descriptors (.npy [frames × D], float32 or float64; every row
+    /// checked finite and non-zero), and then runs the methods on pixels only
+    /// when the folders are given too — trains the learned models the inputs allow on
     /// the reference (SPL, the DeepSeqSLAM baseline and the ablations when
     /// both sides have positions; SPL on descriptors alone otherwise),
     /// localises the query, runs every classical method (pairwise, SeqSLAM,
@@ -114,11 +117,29 @@ struct Common {
 #[derive(clap::Args, Debug)]
 struct RunArgs {
     /// Reference traversal: a folder of images (.png, .jpg, .jpeg; natural order of names).
-    #[arg(long, value_name = "DIR")]
-    reference: PathBuf,
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "reference_descriptors",
+        requires = "query"
+    )]
+    reference: Option<PathBuf>,
     /// Query traversal: a folder of images, as --reference.
-    #[arg(long, value_name = "DIR")]
-    query: PathBuf,
+    #[arg(
+        long,
+        value_name = "DIR",
+        required_unless_present = "query_descriptors",
+        requires = "reference"
+    )]
+    query: Option<PathBuf>,
+    /// Reference descriptors instead of extracting them: a .npy [frames × D] of float32 or
+    /// float64, one row per frame (any D). With --reference/--query beside them, the image
+    /// counts must equal the rows, and the methods on pixels run too.
+    #[arg(long, value_name = "FILE", requires = "query_descriptors")]
+    reference_descriptors: Option<PathBuf>,
+    /// Query descriptors, as --reference-descriptors (the same D).
+    #[arg(long, value_name = "FILE", requires = "reference_descriptors")]
+    query_descriptors: Option<PathBuf>,
     /// Reference positions: one x,y row per reference image (CSV, header optional; or .npy
     /// [frames × 2]). With --query-positions, SPL and the baseline run too.
     #[arg(long, value_name = "FILE", requires = "query_positions")]
@@ -254,9 +275,11 @@ fn route(mut a: RunArgs, options: serde_json::Value) -> Result<()> {
     use spl_cli::experiments::route::{Route, RouteTruth, Side, DEFAULT_TOLERANCE};
     // Resolved once, at planning: relative folders are the README's own example.
     absolute_common(&mut a.common)?;
-    a.reference = absolute("--reference", &a.reference)?;
-    a.query = absolute("--query", &a.query)?;
     for (flag, p) in [
+        ("--reference", &mut a.reference),
+        ("--query", &mut a.query),
+        ("--reference-descriptors", &mut a.reference_descriptors),
+        ("--query-descriptors", &mut a.query_descriptors),
         ("--reference-positions", &mut a.reference_positions),
         ("--query-positions", &mut a.query_positions),
         ("--ground-truth", &mut a.ground_truth),
@@ -285,10 +308,12 @@ fn route(mut a: RunArgs, options: serde_json::Value) -> Result<()> {
     let r = Route {
         reference: Side {
             images: a.reference.clone(),
+            descriptors: a.reference_descriptors.clone(),
             positions: a.reference_positions.clone(),
         },
         query: Side {
             images: a.query.clone(),
+            descriptors: a.query_descriptors.clone(),
             positions: a.query_positions.clone(),
         },
         truth,
@@ -520,7 +545,12 @@ fn execute(
     let report = write_report(cache, s, plan, &run_dir, &info);
     // What ran, resolved: the run record beside the report.
     record.resolve("settings", s);
-    record.resolve("weights", plan.weights.line());
+    // A run that extracted nothing (descriptors given) read no weights.
+    let weights = match plan.weights.id.is_empty() {
+        true => "none (no descriptors were extracted)".to_string(),
+        false => plan.weights.line(),
+    };
+    record.resolve("weights", weights);
     let record_path = run_dir.join("record.json");
     let bytes = serde_json::to_vec_pretty(&record.to_value())?;
     spl_core::write_atomic(&record_path, |w| w.write_all(&bytes))

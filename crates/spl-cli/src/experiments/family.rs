@@ -163,6 +163,10 @@ pub(crate) enum Source {
     /// Pixel descriptors of every traversal in one in-process stage;
     /// `line`: what they are, for the report.
     Pixels { line: String },
+    /// Descriptors given in a file per traversal (`spl run
+    /// --reference-descriptors`, [`TraversalInputs::given`]): no stage makes
+    /// them and no weights are read; `line`: where they came from.
+    Given { line: String },
 }
 
 /// Rough stage costs, for ordering the pool (largest first).
@@ -189,7 +193,7 @@ impl Costs {
 
     fn scale(&self, inp: &TraversalInputs) -> f64 {
         if self.per_200_frames {
-            inp.images.len() as f64 / 200.0
+            inp.frames as f64 / 200.0
         } else {
             1.0
         }
@@ -366,6 +370,21 @@ fn descriptors(
             };
             Ok((out, front, line.clone()))
         }
+        Source::Given { line } => {
+            for (t, inp) in &f.traversals {
+                let given = inp
+                    .given
+                    .as_ref()
+                    .with_context(|| format!("{t}: no descriptors given"))?;
+                out.insert(t.clone(), given.input());
+            }
+            let front = FrontEnd {
+                line: line.clone(),
+                cnn: false,
+            };
+            let weights = "none (the descriptors were given, not extracted)".to_string();
+            Ok((out, front, weights))
+        }
     }
 }
 
@@ -404,7 +423,7 @@ fn train_on(
     models: &mut BTreeMap<(String, String), Stage>,
 ) {
     let s = p.s;
-    if let Err(why) = trains_on(s.tw, inp.images.len()) {
+    if let Err(why) = trains_on(s.tw, inp.frames) {
         p.plan.skipped.push(Skipped {
             what: format!("The learned models on {} {r}", f.dataset.name()),
             why,
@@ -473,7 +492,7 @@ fn plan_pair(
         query: pair.query.clone(),
         tw: s.tw,
         weights: weights_line.to_string(),
-        images: Some((rin.image_dir.clone(), qin.image_dir.clone())),
+        images: rin.image_dir.clone().zip(qin.image_dir.clone()),
         query_map: None,
         note: None,
     };
@@ -530,12 +549,12 @@ fn learned_methods(
         let Some(model) = models.get(&(pair.reference.clone(), m.label.to_string())) else {
             continue;
         };
-        if qin.images.len() < s.tw {
+        if qin.frames < s.tw {
             p.plan.skipped.push(Skipped {
                 what: format!("{} on {}", m.label, pair.title),
                 why: format!(
                     "the query has {} frames, fewer than TW = {} (`--tw`), so no window of it can be scored; a smaller --tw runs it",
-                    qin.images.len(),
+                    qin.frames,
                     s.tw
                 ),
             });
@@ -565,17 +584,26 @@ fn classical_method(
     c: &Classical,
     ((rd, rin), (qd, qin)): (Side, Side),
 ) -> Result<Option<MethodRef>> {
-    if let Err(why) = c.args.runs_on(rin.images.len(), qin.images.len()) {
+    let skip = |p: &mut Planner, why: String| {
         p.plan.skipped.push(Skipped {
             what: format!("{} on {}", c.label, pair.title),
-            why: format!("{}{why}", tw_origin(&c.args, p.s.tw)),
+            why,
         });
-        return Ok(None);
-    }
+    };
     let (reference, query) = match c.on {
-        MatchOn::Images => (rin.images_input(), qin.images_input()),
+        MatchOn::Images => match (rin.images_input(), qin.images_input()) {
+            (Some(r), Some(q)) => (r, q),
+            _ => {
+                skip(p, "it reads the images themselves (its own pixel front-end), and only descriptors were given; give the image folders beside them (--reference, --query) to run it".into());
+                return Ok(None);
+            }
+        },
         MatchOn::Descriptors => (rd.clone(), qd.clone()),
     };
+    if let Err(why) = c.args.runs_on(rin.frames, qin.frames) {
+        skip(p, format!("{}{why}", tw_origin(&c.args, p.s.tw)));
+        return Ok(None);
+    }
     let positions = match c.reads_positions {
         // Both traversals need positions; without them the row is left out.
         true => match (rin.positions_input(), qin.positions_input()) {

@@ -267,8 +267,8 @@ fn timing(p: &mut Planner, c: &Pairing) -> Result<()> {
             .ok()
             .map(|p| p.path.clone()),
         reference_descriptors: rd.file.clone(),
-        reference_images: rin.image_dir.clone(),
-        query_images: qin.image_dir.clone(),
+        reference_images: rin.image_folder("Table VI timing")?.clone(),
+        query_images: qin.image_folder("Table VI timing")?.clone(),
         frames,
         data: format!(
             "Nordland 64×32 summer→winter, {} frames (real)",

@@ -1,25 +1,29 @@
-//! `spl run`: a user's own route — two image folders (reference and query),
-//! positions when the user has them, and ground truth in the form they have
-//! — planned as one experiment of the same stage graph as `spl reproduce`:
-//! descriptors of both folders, the learned models the inputs allow, every
-//! classical method on the same descriptors, one evaluation.
+//! `spl run`: a user's own route — two image folders (reference and query)
+//! or two files of descriptors (or both), positions when the user has them,
+//! and ground truth in the form they have — planned as one experiment of the
+//! same stage graph as `spl reproduce`: descriptors of both folders (unless
+//! given), the learned models the inputs allow, every classical method on
+//! the same descriptors (and on the images when given), one evaluation.
 
-use super::family::{self, Family, PairSpec, Truth, MODELS, SPL_DESCRIPTORS};
-use crate::inputs::{prepare, TraversalInputs};
+use super::family::{self, Family, PairSpec, Source, Truth, MODELS, SPL_DESCRIPTORS};
+use crate::inputs::{prepare_frames, read_given, Frames, GivenDescriptors, TraversalInputs};
 use crate::plan::{PaperDataset, Plan, Skipped};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::stage::StageCache;
 use crate::tools::{GroundTruth, Schedule};
 use anyhow::{bail, Context, Result};
-use spl_data::{LocalProjection, PositionUnit, Positions, Traversal};
+use spl_data::{LocalProjection, PositionUnit, Positions};
 use std::path::{Path, PathBuf};
 
-/// One side of a route: its image folder and, optionally, its positions
-/// (`x,y` or `latitude,longitude` rows, one per image in natural order).
-#[derive(Clone, Debug)]
+/// One side of a route: its image folder, its descriptors (a `.npy`
+/// `[frames × D]`), or both, and optionally its positions (`x,y` or
+/// `latitude,longitude` rows, one per frame: image in natural order, or
+/// descriptor row).
+#[derive(Clone, Debug, Default)]
 pub struct Side {
-    pub images: PathBuf,
+    pub images: Option<PathBuf>,
+    pub descriptors: Option<PathBuf>,
     pub positions: Option<PathBuf>,
 }
 
@@ -50,28 +54,51 @@ pub struct Route {
     pub lat_lon: bool,
 }
 
-/// A side's images (natural order) and positions as a traversal.
-fn traversal(name: &str, side: &Side, lat_lon: bool) -> Result<Traversal> {
+/// A side's frames: its images (natural order), its given descriptors and
+/// its positions, each count checked against the others.
+fn frames(cache: &StageCache, name: &str, side: &Side, lat_lon: bool) -> Result<Frames> {
     // An empty folder is an error there, naming it.
-    // The error names the folder.
-    let images =
-        spl_core::images::list_images(&side.images).with_context(|| format!("--{name}"))?;
-    let ids = images
-        .iter()
-        .map(|p| spl_data::frames::file_name(p))
-        .collect();
+    let images = match &side.images {
+        Some(dir) => spl_core::images::list_images(dir).with_context(|| format!("--{name}"))?,
+        None => Vec::new(),
+    };
+    let given = match &side.descriptors {
+        Some(p) => Some(read_given(cache, &format!("--{name}-descriptors"), p)?),
+        None => None,
+    };
+    let (n, of, short) = match (&side.images, &given) {
+        (Some(dir), Some(g)) if g.rows != images.len() => bail!(
+            "--{name}-descriptors {}: {} rows, but --{name} {} has {} images (one row per image, in natural order of the names)",
+            g.path.display(),
+            g.rows,
+            dir.display(),
+            images.len()
+        ),
+        (_, Some(g)) => (
+            g.rows,
+            format!("{} has {} rows", g.path.display(), g.rows),
+            format!("--{name}-descriptors {}: {} row(s)", g.path.display(), g.rows),
+        ),
+        (Some(dir), None) => (
+            images.len(),
+            format!("{} has {} images", dir.display(), images.len()),
+            format!("--{name} {}: {} image(s)", dir.display(), images.len()),
+        ),
+        (None, None) => bail!("--{name}: give an image folder or --{name}-descriptors"),
+    };
+    if n < MIN_FRAMES {
+        bail!("{short}; a route needs at least {MIN_FRAMES} on each side (no method matches a sequence of one)");
+    }
     let positions = match &side.positions {
         None => None,
         Some(p) => {
             let data =
                 spl_core::positions::read(p).with_context(|| format!("--{name}-positions"))?;
-            if data.nrows() != images.len() {
+            if data.nrows() != n {
                 bail!(
-                    "--{name}-positions {}: {} rows, but {} has {} images (one row per image, in natural order of the names)",
+                    "--{name}-positions {}: {} rows, but {of} (one row per frame, in natural order of the names)",
                     p.display(),
                     data.nrows(),
-                    side.images.display(),
-                    images.len()
                 );
             }
             let unit = if lat_lon {
@@ -85,8 +112,11 @@ fn traversal(name: &str, side: &Side, lat_lon: bool) -> Result<Traversal> {
             )
         }
     };
-    Traversal::new("route", name, images, ids, positions, Vec::new())
-        .with_context(|| format!("--{name} {}", side.images.display()))
+    Ok(Frames {
+        images,
+        given,
+        positions,
+    })
 }
 
 /// The aspect-ratio change of the 224×224 resize on a side's first image,
@@ -114,9 +144,15 @@ fn resize_line(name: &str, first: &Path) -> String {
 
 /// Builds the plan of `route`. With `dry`, missing tools do not stop planning.
 pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Result<Plan> {
-    let (reference, query, projection) = load_sides(route)?;
+    let (reference, query, projection) = load_sides(cache, route)?;
+    let (nr, nq) = (frame_count(&reference), frame_count(&query));
     if let RouteTruth::File { path, .. } = &route.truth {
-        check_truth_file(path, reference.len(), query.len())?;
+        let source = if route.reference.images.is_some() {
+            format!("the reference folder has {nr} images")
+        } else {
+            format!("the reference descriptors have {nr} rows")
+        };
+        check_truth_file(path, (nr, &source), nq)?;
     }
     let mut p = Planner {
         cache,
@@ -124,29 +160,25 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
         tools: super::tool_hashes(cache, s, dry)?,
         plan: Plan::default(),
     };
-    let (nr, nq) = (reference.len(), query.len());
-    let lines = [
-        resize_line("reference", &reference.images[0]),
-        resize_line("query", &query.images[0]),
-    ];
-    let rin = prepare(cache, "route", "reference", reference, projection.as_ref())?;
-    let qin = prepare(cache, "route", "query", query, projection.as_ref())?;
-    let same = (rin.images_sha == qin.images_sha).then(|| {
-        let warning = format!(
-            "the reference and the query are the same images ({} and {}): every method matches each image to itself, so the results say nothing about recognising a place under other conditions",
-            route.reference.images.display(),
-            route.query.images.display()
-        );
-        eprintln!("spl run: warning: {warning}");
-        warning
-    });
+    let lines: Vec<String> = [("reference", &reference), ("query", &query)]
+        .iter()
+        .filter_map(|(name, f)| f.images.first().map(|first| resize_line(name, first)))
+        .collect();
+    let rin = prepare_frames(
+        cache,
+        ("route", "reference"),
+        reference,
+        projection.as_ref(),
+    )?;
+    let qin = prepare_frames(cache, ("route", "query"), query, projection.as_ref())?;
+    let same = same_frames(route, &rin, &qin);
     let with_positions = route.reference.positions.is_some();
     let data = &mut p.plan.data;
     data.push(format!(
-        "Reference: {} ({nr} images{}). Query: {} ({nq} images{}).",
-        route.reference.images.display(),
+        "Reference: {}{}). Query: {}{}).",
+        side_note(&route.reference, &rin),
         positions_note(&route.reference),
-        route.query.images.display(),
+        side_note(&route.query, &qin),
         positions_note(&route.query),
     ));
     data.push(format!(
@@ -157,12 +189,16 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
             (true, None) => "as given (planar, metres or any consistent unit), standardised per axis on the reference by spl-train".into(),
         }
     ));
-    data.extend(lines.map(|l| format!("{l}.")));
-    data.push(format!("Ground truth: {}.", truth_line(&route.truth)));
+    data.extend(lines.iter().map(|l| format!("{l}.")));
+    let images = route.reference.images.is_some();
+    data.push(format!(
+        "Ground truth: {}.",
+        truth_line(&route.truth, images)
+    ));
     data.extend(same.map(|w| format!("**Warning:** {w}.")));
     if nq < 2 * s.tw {
         data.push(format!(
-            "**A short route:** the query has {nq} images and TW is {}: a sequence method of that length scores only the query frames its sequence has reached (about the last {}), and every method is evaluated on the queries all of them scored, so few queries are judged; a smaller `--tw` judges more.",
+            "**A short route:** the query has {nq} frames and TW is {}: a sequence method of that length scores only the query frames its sequence has reached (about the last {}), and every method is evaluated on the queries all of them scored, so few queries are judged; a smaller `--tw` judges more.",
             s.tw,
             (nq + 1).saturating_sub(s.tw).max(1)
         ));
@@ -173,7 +209,7 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     if !with_positions {
         plan.skipped.push(Skipped {
             what: "SPL, the DeepSeqSLAM baseline and SPL on positions only".into(),
-            why: "they read positions; give --reference-positions and --query-positions (one x,y row per image) to run them".into(),
+            why: "they read positions; give --reference-positions and --query-positions (one x,y row per frame) to run them".into(),
         });
     }
     plan.skipped.push(Skipped {
@@ -184,15 +220,71 @@ pub fn build(cache: &StageCache, s: &Settings, route: &Route, dry: bool) -> Resu
     Ok(plan)
 }
 
+/// The frames of a loaded side: its given descriptors' rows, else its images.
+fn frame_count(f: &Frames) -> usize {
+    f.given.as_ref().map_or(f.images.len(), |g| g.rows)
+}
+
+/// The warning (also printed) when the reference and the query are the same
+/// frames: the same descriptors when both sides have them given, else the
+/// same images.
+fn same_frames(route: &Route, rin: &TraversalInputs, qin: &TraversalInputs) -> Option<String> {
+    let (what, r, q) = match (&rin.given, &qin.given) {
+        (Some(r), Some(q)) => (
+            "descriptors",
+            (r.sha == q.sha).then(|| r.path.display().to_string()),
+            q.path.display().to_string(),
+        ),
+        _ => (
+            "images",
+            (!rin.images_sha.is_empty() && rin.images_sha == qin.images_sha)
+                .then(|| shown(&route.reference.images)),
+            shown(&route.query.images),
+        ),
+    };
+    let warning = format!(
+        "the reference and the query are the same {what} ({} and {q}): every method matches each frame to itself, so the results say nothing about recognising a place under other conditions",
+        r?
+    );
+    eprintln!("spl run: warning: {warning}");
+    Some(warning)
+}
+
+/// A path the user gave, for the report (empty when none).
+fn shown(p: &Option<PathBuf>) -> String {
+    p.as_ref()
+        .map_or(String::new(), |p| p.display().to_string())
+}
+
+/// `DIR (N images)`, `descriptors FILE (N rows, D-d)` or both, for the
+/// report's data line.
+fn side_note(side: &Side, inp: &TraversalInputs) -> String {
+    match (&side.images, &inp.given) {
+        (Some(dir), None) => format!("{} ({} images", dir.display(), inp.frames),
+        (None, Some(g)) => format!(
+            "descriptors {} ({} rows, {}-d",
+            g.path.display(),
+            g.rows,
+            g.dim
+        ),
+        (Some(dir), Some(g)) => format!(
+            "descriptors {} ({} rows, {}-d) of the images {} ({} images",
+            g.path.display(),
+            g.rows,
+            g.dim,
+            dir.display(),
+            inp.images.len()
+        ),
+        (None, None) => "(".into(),
+    }
+}
+
 /// Both sides of `route` loaded and checked, and the projection of
 /// latitude/longitude positions (`--lat-lon`) to local metres.
 fn load_sides(
+    cache: &StageCache,
     route: &Route,
-) -> Result<(
-    spl_data::Traversal,
-    spl_data::Traversal,
-    Option<LocalProjection>,
-)> {
+) -> Result<(Frames, Frames, Option<LocalProjection>)> {
     let positions = (
         route.reference.positions.is_some(),
         route.query.positions.is_some(),
@@ -206,17 +298,16 @@ fn load_sides(
     if matches!(route.truth, RouteTruth::Radius(_)) && !with_positions {
         bail!("--radius judges matches by position: it needs --reference-positions and --query-positions");
     }
-    let reference = traversal("reference", &route.reference, route.lat_lon)?;
-    let query = traversal("query", &route.query, route.lat_lon)?;
-    for (name, side, t) in [
-        ("reference", &route.reference, &reference),
-        ("query", &route.query, &query),
-    ] {
-        if t.len() < MIN_FRAMES {
+    let reference = frames(cache, "reference", &route.reference, route.lat_lon)?;
+    let query = frames(cache, "query", &route.query, route.lat_lon)?;
+    if let (Some(r), Some(q)) = (&reference.given, &query.given) {
+        if r.dim != q.dim {
             bail!(
-                "--{name} {}: {} image(s); a route needs at least {MIN_FRAMES} on each side (no method matches a sequence of one)",
-                side.images.display(),
-                t.len()
+                "--reference-descriptors {} is {}-d, --query-descriptors {} is {}-d: the methods compare reference and query rows, so both need the same dimension",
+                r.path.display(),
+                r.dim,
+                q.path.display(),
+                q.dim
             );
         }
     }
@@ -243,14 +334,23 @@ fn positions_note(side: &Side) -> String {
 }
 
 /// The report's line on how the route's matches are judged.
-fn truth_line(truth: &RouteTruth) -> String {
+/// `images`: the frames are images (else descriptor rows).
+fn truth_line(truth: &RouteTruth, images: bool) -> String {
+    let (frame, order, listed) = match images {
+        true => (
+            "image",
+            " (natural order of the names)",
+            " in natural order",
+        ),
+        false => ("descriptor row", "", ""),
+    };
     match truth {
         RouteTruth::Tolerance(t) => format!(
-            "by frame index: query image j shows the place of reference image j (natural order of the names), a match within ±{t} frames is correct (`--tolerance`; {} when not given)",
+            "by frame index: query {frame} j shows the place of reference {frame} j{order}, a match within ±{t} frames is correct (`--tolerance`; {} when not given)",
             DEFAULT_TOLERANCE
         ),
         RouteTruth::File { path, tolerance } => format!(
-            "the correct references of each query as {} lists them (indices of the images in natural order){}",
+            "the correct references of each query as {} lists them (indices of the {frame}s{listed}){}",
             path.display(),
             match tolerance {
                 Some(t) => format!(", each widened by ±{t} frames (`--tolerance`)"),
@@ -263,7 +363,8 @@ fn truth_line(truth: &RouteTruth) -> String {
     }
 }
 
-/// The route as a [`Family`] of one pair on the CNN front-end.
+/// The route as a [`Family`] of one pair on the CNN front-end, or on the
+/// descriptors given.
 fn family(
     cache: &StageCache,
     s: &Settings,
@@ -289,8 +390,8 @@ fn family(
         query: "query".into(),
         title: format!(
             "{} → {}",
-            folder_name(&route.reference.images),
-            folder_name(&route.query.images)
+            side_name(&route.reference),
+            side_name(&route.query)
         ),
         tables: Vec::new(),
         hook: None,
@@ -314,6 +415,7 @@ fn family(
                 ""
             }
         ),
+        source: given_source(&rin, &qin).unwrap_or(Source::Cnn { bayer: None }),
         ..Family::cnn(
             "route",
             PaperDataset::Route,
@@ -322,6 +424,20 @@ fn family(
             vec![pair],
             s,
         )
+    })
+}
+
+/// The front-end of a route whose descriptors are given (both sides, as
+/// `spl run` requires), saying where they came from.
+fn given_source(rin: &TraversalInputs, qin: &TraversalInputs) -> Option<Source> {
+    let line = |g: &GivenDescriptors| g.line();
+    let (r, q) = (rin.given.as_ref()?, qin.given.as_ref()?);
+    Some(Source::Given {
+        line: format!(
+            "descriptors given: reference {}, query {}",
+            line(r),
+            line(q)
+        ),
     })
 }
 
@@ -348,12 +464,16 @@ pub const MIN_FRAMES: usize = 2;
 /// Reads a `--ground-truth` file as `spl-eval` will, at planning, and checks
 /// its indices against the two folders, so that a bad file stops the run
 /// before any extraction or training.
-fn check_truth_file(path: &Path, n_reference: usize, n_query: usize) -> Result<()> {
+fn check_truth_file(
+    path: &Path,
+    (n_reference, reference): (usize, &str),
+    n_query: usize,
+) -> Result<()> {
     let flag = || format!("--ground-truth {}", path.display());
     // The reader's errors name the file; it bounds the query indices by the
     // query folder's images before it allocates for them.
     let map = spl_eval::io::read_ground_truth_for(path, Some(n_query))
-        .with_context(|| format!("--ground-truth (the query folder has {n_query} images)"))?;
+        .with_context(|| format!("--ground-truth (the query has {n_query} frames)"))?;
     if let Some(r) = map
         .iter()
         .flatten()
@@ -362,7 +482,7 @@ fn check_truth_file(path: &Path, n_reference: usize, n_query: usize) -> Result<(
         .max()
     {
         bail!(
-            "{}: reference {r} is listed, but the reference folder has {n_reference} images (0..{n_reference}; are the indices 1-based, or of another image list?)",
+            "{}: reference {r} is listed, but {reference} (0..{n_reference}; are the indices 1-based, or of another image list?)",
             flag()
         );
     }
@@ -372,7 +492,20 @@ fn check_truth_file(path: &Path, n_reference: usize, n_query: usize) -> Result<(
     Ok(())
 }
 
-/// The last component of a folder, for the experiment's title.
+/// A side's name for the experiment's title: its folder's last component,
+/// else its descriptors file's stem.
+fn side_name(side: &Side) -> String {
+    match (&side.images, &side.descriptors) {
+        (Some(dir), _) => folder_name(dir),
+        (None, Some(f)) => f.file_stem().map_or_else(
+            || f.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        ),
+        (None, None) => String::new(),
+    }
+}
+
+/// The last component of a folder.
 fn folder_name(p: &Path) -> String {
     std::path::absolute(p)
         .ok()

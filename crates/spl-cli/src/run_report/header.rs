@@ -1,7 +1,7 @@
 //! The report's head: title and run line, weights, data, settings.
 
 use super::{select, RunInfo};
-use crate::plan::Plan;
+use crate::plan::{PaperDataset, Plan};
 use crate::settings::Settings;
 use std::fmt::Write as _;
 
@@ -42,10 +42,16 @@ pub(super) fn title(o: &mut String, heading: &str, info: &super::RunInfo) {
 /// Which weights made the CNN numbers, and whether they are the paper's.
 pub(super) fn weights(o: &mut String, plan: &Plan) {
     if plan.weights.id.is_empty() {
-        let _ = writeln!(
-            o,
-            "**Weights**: none used (no CNN experiment in this run).\n"
-        );
+        // A route of `spl run` extracts unless its descriptors are given.
+        let why = match plan
+            .experiments
+            .iter()
+            .any(|e| e.dataset == PaperDataset::Route)
+        {
+            true => "the descriptors were given, not extracted",
+            false => "no CNN experiment in this run",
+        };
+        let _ = writeln!(o, "**Weights**: none used ({why}).\n");
         return;
     }
     let mut netvlad: Vec<&str> = Vec::new();
