@@ -52,8 +52,13 @@ fn main() {
         })
     );
     eprintln!("bench_encoder: CPU {}; {}", rt.cpu.summary(), auto.reason);
-    let manifest = weights::load(std::path::Path::new(w), device).unwrap().manifest;
-    println!("{}", serde_json::json!({ "normalisation": normalisation(&manifest.input) }));
+    let manifest = weights::load(std::path::Path::new(w), device)
+        .unwrap()
+        .manifest;
+    println!(
+        "{}",
+        serde_json::json!({ "normalisation": normalisation(&manifest.input) })
+    );
     let images = spl_core::images::list_images(std::path::Path::new(dir)).unwrap();
     for precision in precisions {
         let mut l = weights::load(std::path::Path::new(w), device).unwrap();
