@@ -191,6 +191,7 @@ fn settings() -> EvalSettings {
         table_tolerances: tol.clone(),
         sweep_tolerances: tol.clone(),
         delta_tolerances: tol,
+        jumps: None,
     }
 }
 
