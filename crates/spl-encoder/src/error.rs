@@ -45,6 +45,10 @@ pub enum Error {
         count: i64,
         total: i64,
     },
+    /// A TorchScript model (`spl-extract --model`) that cannot be loaded,
+    /// refuses its input or returns something other than `[B, D]`.
+    #[error("model {path}: {reason}")]
+    Model { path: PathBuf, reason: String },
     /// A manifest that cannot be read or parsed.
     #[error("manifest {path}: {reason}")]
     Manifest { path: PathBuf, reason: String },

@@ -15,8 +15,9 @@
 
 use crate::bayer::Bayer;
 use crate::error::{Error, Result};
+use crate::frontend::FrontEnd;
 use crate::net::Precision;
-use crate::preprocess::{load_image, to_chw, Resize};
+use crate::preprocess::{load_image, to_chw_with, Normalise, Resize};
 use crate::weights::Loaded;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -226,9 +227,24 @@ pub fn sidecar_path(out: &Path) -> PathBuf {
     out.with_extension("json")
 }
 
-/// Runs the extraction. `progress(done, total)` is called after each batch.
+/// Runs the extraction with our network. `progress(done, total)` is called
+/// after each batch.
 pub fn extract(
     loaded: &mut Loaded,
+    images: &[PathBuf],
+    out: &Path,
+    opts: &ExtractOptions,
+    device: Device,
+    runtime: serde_json::Value,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Sidecar> {
+    let mut front = FrontEnd::Native(loaded);
+    extract_with(&mut front, images, out, opts, device, runtime, progress)
+}
+
+/// Runs the extraction with any front-end network ([`extract`] for ours).
+pub fn extract_with(
+    front: &mut FrontEnd,
     images: &[PathBuf],
     out: &Path,
     opts: &ExtractOptions,
@@ -239,24 +255,14 @@ pub fn extract(
     let side = sidecar_path(out);
     check_start(out, &side, opts)?;
     let t0 = Instant::now();
-    let weights_sha = spl_core::sha256_file(&loaded.weights_path)?;
+    let weights_sha = front.sha256()?;
     let pdir = partial_dir(out);
-    open_partial(&pdir, out, fingerprint(images, &weights_sha, opts), opts)?;
-    if opts.precision == Precision::Bf16 {
-        loaded.encoder.trunk_to_bf16_channels_last();
-    }
-    let dim = loaded.manifest.architecture.descriptor_dim();
+    let key = front.fingerprint_key(&weights_sha);
+    open_partial(&pdir, out, fingerprint(images, &key, opts), opts)?;
+    front.prepare(opts.precision);
     let batches: Vec<&[PathBuf]> = images.chunks(opts.batch_size).collect();
-    let work = run_batches(
-        loaded,
-        &batches,
-        images.len(),
-        &pdir,
-        opts,
-        device,
-        progress,
-    )?;
-    let (rows, all) = assemble(&pdir, batches.len(), dim, images.len())?;
+    let work = run_batches(front, &batches, images.len(), &pdir, opts, device, progress)?;
+    let (rows, all) = assemble(&pdir, batches.len(), front.known_dim(), images.len())?;
     let total = t0.elapsed().as_secs_f64();
     let sidecar = Sidecar {
         format: spl_core::frames::SIDECAR_FORMAT,
@@ -266,21 +272,14 @@ pub fn extract(
             .to_string_lossy()
             .into_owned(),
         rows: all.nrows(),
-        dim,
+        dim: all.ncols() as i64,
         dtype: "float32",
         row_order: "the order of `images`".into(),
         images: rows.names,
         frames: rows.frames,
         skipped: rows.skipped,
-        weights: serde_json::json!({
-            "id": loaded.manifest.id,
-            "description": loaded.manifest.description,
-            "paper_weights": loaded.manifest.paper_weights,
-            "manifest": loaded.manifest_path.display().to_string(),
-            "file": loaded.weights_path.display().to_string(),
-            "sha256": weights_sha,
-        }),
-        preprocessing: preprocessing(loaded, opts),
+        weights: front.weights_json(&weights_sha),
+        preprocessing: preprocessing(front, opts),
         precision: opts.precision,
         precision_reason: opts.precision_reason.clone(),
         device: match device {
@@ -387,7 +386,7 @@ impl BatchWork {
 /// Every batch into `pdir` (`batch-NNNNNN.{npy,json}`): a finished batch
 /// whose images are unchanged is kept, any other one computed.
 fn run_batches(
-    loaded: &mut Loaded,
+    front: &mut FrontEnd,
     batches: &[&[PathBuf]],
     n_images: usize,
     pdir: &Path,
@@ -414,12 +413,13 @@ fn run_batches(
             work.recomputed += 1;
         }
         let td = Instant::now();
-        let (record, planes) = decode_batch(loaded, chunk, bi * opts.batch_size, opts)?;
+        let norm = front.normalise();
+        let (record, planes) = decode_batch(&norm, chunk, bi * opts.batch_size, opts)?;
         work.seconds_decode += td.elapsed().as_secs_f64();
         let tn = Instant::now();
-        let desc = encode_planes(loaded, &planes, device, opts.precision)?;
+        let (desc, dim) = encode_planes(front, &planes, device, opts.precision)?;
         work.seconds_network += tn.elapsed().as_secs_f64();
-        let dim = loaded.manifest.architecture.descriptor_dim();
+        let dim = dim.or(front.known_dim()).unwrap_or(0);
         let arr = ndarray::Array2::from_shape_vec((record.rows.len(), dim as usize), desc)
             .expect("rows × dim");
         spl_core::npy::write_f32(&npy, &arr)?;
@@ -439,16 +439,15 @@ fn run_batches(
 /// list, in parallel: its record (rows, frames and, with `skip_bad`, the
 /// images skipped; no stamps) and the decoded images of its rows.
 fn decode_batch(
-    loaded: &Loaded,
+    norm: &Normalise,
     chunk: &[PathBuf],
     first: usize,
     opts: &ExtractOptions,
 ) -> Result<(BatchRecord, Vec<Planar>)> {
     use rayon::prelude::*;
-    let norm = &loaded.manifest.input;
     let decoded: Vec<Result<Planar>> = chunk
         .par_iter()
-        .map(|p| load_image(p, opts.bayer).map(|img| to_chw(&img, opts.resize, norm)))
+        .map(|p| load_image(p, opts.bayer).map(|img| to_chw_with(&img, opts.resize, norm)))
         .collect();
     let mut rows = Vec::new();
     let mut frames = Vec::new();
@@ -477,16 +476,17 @@ fn decode_batch(
     Ok((record, planes))
 }
 
-/// The descriptors of decoded images, row after row. Images of one network
-/// batch must share a size, so runs of equal size go through together.
+/// The descriptors of decoded images, row after row, and their dimension
+/// (`None` when there were no images). Images of one network batch must
+/// share a size, so runs of equal size go through together.
 fn encode_planes(
-    loaded: &Loaded,
+    front: &mut FrontEnd,
     planes: &[Planar],
     device: Device,
     precision: Precision,
-) -> Result<Vec<f32>> {
-    let dim = loaded.manifest.architecture.descriptor_dim();
-    let mut all = Vec::with_capacity(planes.len() * dim as usize);
+) -> Result<(Vec<f32>, Option<i64>)> {
+    let mut all = Vec::new();
+    let mut dim = None;
     let mut i = 0;
     while i < planes.len() {
         let (w, h) = (planes[i].1, planes[i].2);
@@ -500,13 +500,15 @@ fn encode_planes(
         let x = Tensor::from_slice(&flat)
             .view([(j - i) as i64, 3, h as i64, w as i64])
             .to_device(device);
-        let y = tch::no_grad(|| loaded.encoder.forward_with(&x, precision))
+        let y = front
+            .forward(&x, precision)?
             .to_device(Device::Cpu)
             .contiguous();
+        dim = Some(y.size()[1]);
         all.extend(Vec::<f32>::try_from(y.view([-1]))?);
         i = j;
     }
-    Ok(all)
+    Ok((all, dim))
 }
 
 /// The rows of the finished batches, in order.
@@ -517,12 +519,13 @@ struct Rows {
 }
 
 /// The `n_batches` finished batches of `pdir` put together in order, their
-/// records checked against their descriptors and the frames against the
-/// `n_images` images; refused when every image was skipped.
+/// records checked against their descriptors (all of one width, `dim` when
+/// known) and the frames against the `n_images` images; refused when every
+/// image was skipped.
 fn assemble(
     pdir: &Path,
     n_batches: usize,
-    dim: i64,
+    dim: Option<i64>,
     n_images: usize,
 ) -> Result<(Rows, ndarray::Array2<f32>)> {
     let mut rows = Rows {
@@ -549,10 +552,26 @@ fn assemble(
                 ),
             });
         }
+        let width = parts
+            .first()
+            .map(|p: &ndarray::Array2<f32>| p.ncols() as i64);
+        if a.nrows() > 0 && dim.or(width).is_some_and(|d| d != a.ncols() as i64) {
+            return Err(Error::Param {
+                name: "partial batch".into(),
+                value: p.display().to_string(),
+                reason: format!(
+                    "{} columns where the other batches have {}; pass --force to start again",
+                    a.ncols(),
+                    dim.or(width).unwrap_or_default()
+                ),
+            });
+        }
         rows.names.extend(rec.rows);
         rows.frames.extend(f);
         rows.skipped.extend(rec.skipped);
-        parts.push(a);
+        if a.nrows() > 0 {
+            parts.push(a);
+        }
     }
     spl_core::frames::check_frames(&rows.frames, rows.names.len()).map_err(|reason| {
         Error::Param {
@@ -563,7 +582,7 @@ fn assemble(
     })?;
     let views: Vec<_> = parts.iter().map(|a| a.view()).collect();
     let all = if views.is_empty() {
-        ndarray::Array2::<f32>::zeros((0, dim as usize))
+        ndarray::Array2::<f32>::zeros((0, dim.unwrap_or(0) as usize))
     } else {
         ndarray::concatenate(ndarray::Axis(0), &views).expect("same width")
     };
@@ -578,7 +597,7 @@ fn assemble(
 }
 
 /// The sidecar's `"preprocessing"`.
-fn preprocessing(loaded: &Loaded, opts: &ExtractOptions) -> serde_json::Value {
+fn preprocessing(front: &FrontEnd, opts: &ExtractOptions) -> serde_json::Value {
     serde_json::json!({
         "bayer": opts.bayer,
         "demosaic": match opts.bayer {
@@ -587,7 +606,7 @@ fn preprocessing(loaded: &Loaded, opts: &ExtractOptions) -> serde_json::Value {
         },
         "resize": opts.resize,
         "filter": "triangle (bilinear, antialiased when shrinking)",
-        "input": loaded.manifest.input,
+        "input": front.input_json(),
         "batch_size": opts.batch_size,
     })
 }

@@ -144,6 +144,82 @@ pub fn load_image(path: &Path, bayer: Option<Bayer>) -> Result<RgbImage> {
 /// Resizes and normalises an RGB image into CHW floats (channel order as the
 /// normalisation asks).
 pub fn to_chw(img: &RgbImage, resize: Resize, norm: &InputNorm) -> (Vec<f32>, u32, u32) {
+    to_chw_with(img, resize, &Normalise::from(norm))
+}
+
+/// The input normalisation of any front-end: a weights manifest's
+/// ([`InputNorm`], the first two kinds) or, for a TorchScript network
+/// (`spl-extract --model --normalise`), RGB in [0, 1] minus `mean`, divided
+/// by `std` (`none`: mean 0, std 1). Serialises as [`InputNorm`] does.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Normalise {
+    /// RGB scaled to [0, 1], minus [`IMAGENET_MEAN`], divided by [`IMAGENET_STD`].
+    ImagenetRgb,
+    /// Channels in BGR order, 0…255, minus `mean` (given in BGR order).
+    CaffeBgr { mean: [f32; 3] },
+    /// RGB scaled to [0, 1], minus `mean`, divided by `std` (RGB order).
+    Rgb { mean: [f32; 3], std: [f32; 3] },
+}
+
+/// The Caffe VGG16 ImageNet mean (BGR, 0…255) that `--normalise caffe-bgr` subtracts.
+pub const CAFFE_VGG_MEAN_BGR: [f32; 3] = [103.939, 116.779, 123.68];
+
+impl From<&InputNorm> for Normalise {
+    fn from(n: &InputNorm) -> Self {
+        match n {
+            InputNorm::ImagenetRgb => Normalise::ImagenetRgb,
+            InputNorm::CaffeBgr { mean } => Normalise::CaffeBgr { mean: *mean },
+        }
+    }
+}
+
+impl std::str::FromStr for Normalise {
+    type Err = String;
+
+    /// `imagenet`, `caffe-bgr` (BGR 0…255 minus [`CAFFE_VGG_MEAN_BGR`]),
+    /// `none` (RGB in [0, 1]), `MEAN,STD` (the same for the three channels)
+    /// or `R,G,B,R,G,B` (three means, then three standard deviations, on RGB
+    /// in [0, 1]).
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "imagenet" => return Ok(Normalise::ImagenetRgb),
+            "caffe-bgr" => {
+                return Ok(Normalise::CaffeBgr {
+                    mean: CAFFE_VGG_MEAN_BGR,
+                })
+            }
+            "none" => {
+                return Ok(Normalise::Rgb {
+                    mean: [0.0; 3],
+                    std: [1.0; 3],
+                })
+            }
+            _ => {}
+        }
+        let want = "imagenet, caffe-bgr, none, MEAN,STD or three means and three standard \
+                    deviations R,G,B,R,G,B (RGB in [0, 1])";
+        let v: Vec<f32> = s
+            .split(',')
+            .map(|t| t.trim().parse::<f32>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| format!("{s:?}: {e}; expected {want}"))?;
+        let (mean, std) = match v.as_slice() {
+            [m, d] => ([*m; 3], [*d; 3]),
+            [m0, m1, m2, d0, d1, d2] => ([*m0, *m1, *m2], [*d0, *d1, *d2]),
+            _ => return Err(format!("{s:?} has {} numbers; expected {want}", v.len())),
+        };
+        if mean.iter().chain(&std).any(|x| !x.is_finite()) || std.iter().any(|&d| d <= 0.0) {
+            return Err(format!(
+                "{s:?}: the means must be finite and the standard deviations positive"
+            ));
+        }
+        Ok(Normalise::Rgb { mean, std })
+    }
+}
+
+/// [`to_chw`] for any [`Normalise`].
+pub fn to_chw_with(img: &RgbImage, resize: Resize, norm: &Normalise) -> (Vec<f32>, u32, u32) {
     let (tw, th) = resize.target(img.width(), img.height());
     let resized;
     let img = if (tw, th) == (img.width(), img.height()) {
@@ -157,14 +233,19 @@ pub fn to_chw(img: &RgbImage, resize: Resize, norm: &InputNorm) -> (Vec<f32>, u3
     for (i, p) in img.pixels().enumerate() {
         let [r, g, b] = p.0;
         match norm {
-            InputNorm::ImagenetRgb => {
+            Normalise::ImagenetRgb => {
                 for (c, v) in [r, g, b].into_iter().enumerate() {
                     out[c * plane + i] = (v as f32 / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
                 }
             }
-            InputNorm::CaffeBgr { mean } => {
+            Normalise::CaffeBgr { mean } => {
                 for (c, v) in [b, g, r].into_iter().enumerate() {
                     out[c * plane + i] = v as f32 - mean[c];
+                }
+            }
+            Normalise::Rgb { mean, std } => {
+                for (c, v) in [r, g, b].into_iter().enumerate() {
+                    out[c * plane + i] = (v as f32 / 255.0 - mean[c]) / std[c];
                 }
             }
         }
@@ -242,6 +323,37 @@ mod tests {
         );
         assert_eq!((w, h), (2, 1));
         assert_eq!(v, vec![29.0, 29.0, 18.0, 18.0, 7.0, 7.0]);
+    }
+
+    #[test]
+    fn normalise_options_parse_and_rgb_divides_by_std() {
+        let p = |t: &str| t.parse::<Normalise>();
+        assert_eq!(p("imagenet").unwrap(), Normalise::ImagenetRgb);
+        assert_eq!(
+            p("caffe-bgr").unwrap(),
+            Normalise::CaffeBgr {
+                mean: CAFFE_VGG_MEAN_BGR
+            }
+        );
+        let half = p("0.5,0.25").unwrap();
+        assert_eq!(
+            half,
+            Normalise::Rgb {
+                mean: [0.5; 3],
+                std: [0.25; 3]
+            }
+        );
+        assert!(p("1,2,3,4,5,6").is_ok());
+        for bad in ["1,2,3", "0.5,0", "x", "imagenet-rgb"] {
+            assert!(p(bad).is_err(), "{bad}");
+        }
+        let img = RgbImage::from_pixel(1, 1, image::Rgb([255, 0, 51]));
+        let (v, _, _) = to_chw_with(&img, Resize::Native, &half);
+        for (a, b) in v.iter().zip([2.0, -2.0, -1.2]) {
+            assert!((a - b).abs() < 1e-6, "{v:?}");
+        }
+        let (v, _, _) = to_chw_with(&img, Resize::Native, &p("none").unwrap());
+        assert_eq!(v, vec![1.0, 0.0, 0.2]);
     }
 
     #[test]

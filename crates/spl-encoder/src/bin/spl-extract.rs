@@ -1,14 +1,18 @@
-//! spl-extract: images → VGG16-NetVLAD descriptors (`.npy` + JSON sidecar).
+//! spl-extract: images → VGG16-NetVLAD (or any TorchScript network's)
+//! descriptors (`.npy` + JSON sidecar).
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_encoder::extract::{self, ExtractOptions};
-use spl_encoder::{resolve_precision, weights, Bayer, PrecisionChoice, Resize};
+use spl_encoder::{
+    resolve_precision, weights, Bayer, FrontEnd, Normalise, PrecisionChoice, Resize, TorchScript,
+};
 use spl_torch::DeviceChoice;
 use std::path::PathBuf;
 
-/// Encode route images with a frozen VGG16-NetVLAD network.
+/// Encode route images with a frozen VGG16-NetVLAD network (--weights), or
+/// with any TorchScript descriptor network (--model).
 ///
 /// Writes OUT (float32 [N, D] .npy, one row per image, in natural sort order of
 /// the file names for --images, or list order for --list) and a JSON sidecar
@@ -25,6 +29,19 @@ struct Args {
     /// Weights manifest (NAME.json beside NAME.safetensors); see models/README.md.
     #[arg(long, env = "SPL_WEIGHTS")]
     weights: Option<PathBuf>,
+    /// A traced or scripted TorchScript network (torch.jit.trace/script(..).save) to use instead
+    /// of VGG16-NetVLAD: fed [B, 3, H, W] float32 batches (--size, --resize, --normalise), it
+    /// must return one float tensor [B, D]. Not with --weights (SPL_WEIGHTS is then ignored).
+    #[arg(long, value_name = "NET.pt")]
+    model: Option<PathBuf>,
+    /// With --model: the input normalisation. imagenet: RGB in [0, 1] minus the ImageNet mean,
+    /// over its std; caffe-bgr: BGR in 0..255 minus the Caffe VGG mean; none: RGB in [0, 1];
+    /// MEAN,STD or R,G,B,R,G,B (three means, three stds) on RGB in [0, 1].
+    #[arg(long, default_value = "imagenet", requires = "model")]
+    normalise: Normalise,
+    /// With --model: scale each output row to unit L2 norm.
+    #[arg(long, requires = "model")]
+    l2_normalise: bool,
     /// Folder of images (png, jpg, jpeg; hidden files skipped), taken in natural order of names.
     #[arg(long, conflicts_with = "list", required_unless_present = "list")]
     images: Option<PathBuf>,
@@ -51,7 +68,7 @@ struct Args {
     #[arg(long, default_value_t = 8)]
     batch_size: usize,
     /// Numerical precision of the CNN trunk (bf16 uses channels-last oneDNN kernels; NetVLAD and
-    /// whitening stay float32). auto: bf16 on CUDA and on CPUs with AMX or AVX512-BF16, where it
+    /// whitening stay float32; with --model the whole module runs in bf16). auto: bf16 on CUDA and on CPUs with AMX or AVX512-BF16, where it
     /// is several times faster, fp32 elsewhere (bf16 without that hardware is emulated and was 6-9x
     /// slower than fp32 on an AVX2-only CPU). The sidecar records the choice and why.
     #[arg(long, value_enum, default_value_t = PrecisionChoice::Auto)]
@@ -108,7 +125,11 @@ fn run() -> Result<()> {
     }
     let resize = resize_of(&args)?;
     let images = images_of(&args, resize)?;
-    let mut loaded = load_weights(&args, device)?;
+    let mut net = load_network(&args, device)?;
+    if let Net::TorchScript(t) = &net {
+        record.resolve("weights_id", t.id());
+        record.resolve("model_sha256", &t.sha256);
+    }
     record.resolve("precision", precision.used);
     record.resolve("precision_reason", &precision.reason);
     record.resolve("resize", resize);
@@ -125,8 +146,12 @@ fn run() -> Result<()> {
     };
     let bar = progress_bar(args.quiet, images.len());
     let runtime = serde_json::to_value(&rt)?;
-    let sidecar = extract::extract(
-        &mut loaded,
+    let mut front = match &mut net {
+        Net::Native(l) => FrontEnd::Native(l),
+        Net::TorchScript(t) => FrontEnd::TorchScript(t),
+    };
+    let sidecar = extract::extract_with(
+        &mut front,
         &images,
         &args.out,
         &opts,
@@ -200,14 +225,52 @@ fn images_of(args: &Args, resize: Resize) -> Result<Vec<std::path::PathBuf>> {
     Ok(images)
 }
 
+/// The network: ours or a TorchScript one.
+enum Net {
+    Native(Box<weights::Loaded>),
+    TorchScript(Box<TorchScript>),
+}
+
+/// Whether `--weights` was given on the command line (not only by
+/// `SPL_WEIGHTS`).
+fn weights_on_command_line() -> bool {
+    std::env::args_os().skip(1).any(|a| {
+        let a = a.to_string_lossy();
+        a == "--weights" || a.starts_with("--weights=")
+    })
+}
+
+/// The network of `--model`, or else of `--weights` (or `SPL_WEIGHTS`), on
+/// `device`.
+fn load_network(args: &Args, device: tch::Device) -> Result<Net> {
+    let Some(model) = &args.model else {
+        return Ok(Net::Native(Box::new(load_weights(args, device)?)));
+    };
+    if weights_on_command_line() {
+        bail!(
+            "--weights and --model are exclusive: --weights loads VGG16-NetVLAD weights, --model \
+             a TorchScript network that replaces it; give one"
+        );
+    }
+    let t = TorchScript::load(model, device, args.normalise.clone(), args.l2_normalise)
+        .with_context(|| format!("loading TorchScript model {}", model.display()))?;
+    eprintln!(
+        "spl-extract: TorchScript model {} ({}; NOT VGG16-NetVLAD)",
+        model.display(),
+        t.id()
+    );
+    Ok(Net::TorchScript(Box::new(t)))
+}
+
 /// The encoder weights of `--weights` (or `SPL_WEIGHTS`) on `device`, said
 /// when they are not the paper's.
 fn load_weights(args: &Args, device: tch::Device) -> Result<weights::Loaded> {
     let Some(weights_path) = &args.weights else {
         bail!(
-            "no encoder weights: pass --weights NAME.json or set SPL_WEIGHTS. `make weights` \
-             builds the offline default, models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json \
-             (not the paper's weights; models/README.md lists the others)"
+            "no encoder weights: pass --weights NAME.json or set SPL_WEIGHTS (or --model NET.pt \
+             for a TorchScript network). `make weights` builds the offline default, \
+             models/built/offline-imagenet-vgg16-netvlad8-gp-dayright.json (not the paper's \
+             weights; models/README.md lists the others)"
         );
     };
     let loaded = weights::load(weights_path, device)
