@@ -40,6 +40,10 @@ pub struct Kind {
     pub identity: Option<f64>,
     /// `spl-perturb --seed` of every level.
     pub seed: u64,
+    /// Whether the perturbed query jumps (its `perturbation.json` lists
+    /// where): its evaluations then count the frames each method needs to
+    /// relocalise (`spl-eval evaluate --jumps`).
+    pub jumps: bool,
 }
 
 impl Kind {
@@ -115,6 +119,7 @@ pub fn kinds(
             resamples: false,
             identity: Some(0.0),
             seed: 1,
+            jumps: false,
         },
         Kind {
             key: "drift",
@@ -124,6 +129,7 @@ pub fn kinds(
             resamples: false,
             identity: Some(0.0),
             seed: 2,
+            jumps: false,
         },
         Kind {
             key: "speed",
@@ -137,6 +143,7 @@ pub fn kinds(
             resamples: true,
             identity: None,
             seed: 3,
+            jumps: false,
         },
     ]
 }

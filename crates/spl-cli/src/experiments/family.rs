@@ -495,6 +495,7 @@ fn plan_pair(
         images: rin.image_dir.clone().zip(qin.image_dir.clone()),
         query_map: None,
         note: None,
+        jumps: None,
     };
     let cost = f.costs.evaluate * f.costs.scale(qin);
     let eval = p.evaluate(&format!("eval-{id}"), &methods, eval_args.clone(), cost);

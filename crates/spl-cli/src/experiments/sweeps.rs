@@ -241,8 +241,10 @@ fn plan_level(p: &mut Planner, base: &Base, kind: &Kind, level: f64) -> Result<S
             kind.args(level).to_args().join(" ")
         ),
     };
+    let jumps = kind.jumps && !kind.is_identity(level);
     let args = EvalArgs {
         query_map: Some(Output::of(&pst, "query_map.csv")),
+        jumps: jumps.then(|| Output::of(&pst, "perturbation.json")),
         note: Some(note),
         // The strip figure reads query images by index, which resampling breaks.
         images: None,
@@ -349,6 +351,7 @@ mod tests {
                 images: Some(("/r".into(), "/q".into())),
                 query_map: None,
                 note: None,
+                jumps: None,
             },
             kinds: kinds(
                 NoiseUnit::Steps,

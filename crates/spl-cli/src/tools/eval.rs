@@ -99,6 +99,9 @@ pub struct EvalArgs {
     pub query_map: Option<Output>,
     /// `--note`.
     pub note: Option<String>,
+    /// `--jumps`: where a cut query jumps (the `perturbation.json` of its
+    /// perturbation stage, with that stage's key).
+    pub jumps: Option<Output>,
 }
 
 impl EvalArgs {
@@ -108,11 +111,15 @@ impl EvalArgs {
     pub fn key_args(&self) -> Vec<String> {
         let mut a = EvalArgs {
             query_map: None,
+            jumps: None,
             ..self.clone()
         }
         .to_args();
         if let Some(m) = &self.query_map {
             a.extend(["--query-map".into(), m.key.clone()]);
+        }
+        if let Some(j) = &self.jumps {
+            a.extend(["--jumps".into(), j.key.clone()]);
         }
         a
     }
@@ -145,6 +152,9 @@ impl EvalArgs {
         }
         if let Some(n) = &self.note {
             a.extend(["--note".into(), n.clone()]);
+        }
+        if let Some(j) = &self.jumps {
+            a.extend(["--jumps".into(), j.file.display().to_string()]);
         }
         a
     }

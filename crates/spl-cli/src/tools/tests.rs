@@ -142,6 +142,7 @@ fn eval_options_put_ground_truth_first_and_figures_last() {
         images: Some(("ri".into(), "qi".into())),
         query_map: Some(Output::outside("m.csv".into(), "k")),
         note: Some("n".into()),
+        jumps: None,
     };
     let a = e.to_args();
     assert_eq!(
@@ -168,6 +169,23 @@ fn eval_options_put_ground_truth_first_and_figures_last() {
             "n"
         ])
     );
+    // A cut query's jumps go last, named in the key by their stage's key.
+    let cut = EvalArgs {
+        jumps: Some(Output::outside(
+            "p/perturbation.json".into(),
+            "pk/perturbation.json",
+        )),
+        ..e.clone()
+    };
+    assert!(cut
+        .to_args()
+        .ends_with(&strings(&["--jumps", "p/perturbation.json"])));
+    let key = cut.key_args();
+    assert!(
+        key.ends_with(&strings(&["--jumps", "pk/perturbation.json"])),
+        "{key:?}"
+    );
+    assert!(!key.iter().any(|a| a == "m.csv"), "{key:?}");
     assert_eq!(e.ground_truth.describe(), "within 20 m (positions)");
     assert_eq!(GroundTruth::frames(2).describe(), "±2 frames");
 }
