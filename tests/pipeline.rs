@@ -1213,3 +1213,38 @@ fn stage_in(out: &Path, prefix: &str) -> Option<std::path::PathBuf> {
         .map(|e| e.unwrap().path())
         .find(|p| p.file_name().unwrap().to_string_lossy().starts_with(prefix))
 }
+
+/// `spl run --model NET.pt`: the route's descriptors come from a TorchScript
+/// network (the 16-d fixture of spl-encoder's tests) instead of the weights,
+/// every method reads them, and the report names the network, not weights.
+#[test]
+fn spl_run_with_a_torchscript_model_extracts_with_it() {
+    let tmp = work_dir("spl-run-model");
+    let bin = snapshot_tools(&tmp.path().join("bin"));
+    let frames = 16;
+    write_traversal(&tmp.path().join("day"), frames, 0, 64, 48);
+    write_traversal(&tmp.path().join("night"), frames, 2, 64, 48);
+    let model = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../spl-encoder/tests/fixtures/torchscript/tiny.pt");
+    let mut c = std::process::Command::new(bin.join("spl"));
+    c.current_dir(tmp.path())
+        .args(["run", "--reference", "day", "--query", "night", "--model"])
+        .arg(&model)
+        .args(["--out", "out", "--run", "r", "--epochs", "2", "--tw", "4"])
+        .args(["--device", "cpu", "--jobs", "2", "--bin-dir"])
+        .arg(&bin);
+    run_ok(&mut c);
+    let out = tmp.path().join("out");
+    let d = npy(&stage_in(&out, "extract-route-reference-")
+        .unwrap()
+        .join("descriptors.npy"));
+    assert_eq!(d.dim(), (frames, 16), "the model's 16-d descriptors");
+    let report = std::fs::read_to_string(out.join("r/REPORT.md")).unwrap();
+    assert!(
+        report.contains("TorchScript network torchscript:tiny.pt"),
+        "{report}"
+    );
+    assert!(!report.contains("offline-imagenet-vgg16"), "{report}");
+    let metrics = json(&stage_in(&out, "eval-route-").unwrap().join("metrics.json"));
+    assert!(metrics["evaluation"]["methods"].as_array().unwrap().len() > 5);
+}

@@ -150,6 +150,23 @@ struct RunArgs {
     /// Positions are latitude,longitude in degrees (projected to local metres).
     #[arg(long, requires = "reference_positions")]
     lat_lon: bool,
+    /// Extract with this TorchScript descriptor network (a traced or scripted `.pt` taking
+    /// [B, 3, 224, 224] and returning [B, D]; `spl-extract --model`) instead of VGG16-NetVLAD
+    /// (--weights is then not read).
+    #[arg(long, value_name = "NET.pt", conflicts_with = "reference_descriptors")]
+    model: Option<PathBuf>,
+    /// With --model: its input normalisation (imagenet, caffe-bgr, none, or MEAN,STD /
+    /// R,G,B,R,G,B on RGB in [0, 1]; `spl-extract --normalise`).
+    #[arg(
+        long,
+        value_name = "NORM",
+        default_value = "imagenet",
+        requires = "model"
+    )]
+    normalise: String,
+    /// With --model: scale each descriptor to unit L2 norm.
+    #[arg(long, requires = "model")]
+    l2_normalise: bool,
     /// Ground truth: the correct references of each query, as VPR-Bench's ground_truth_new.npy
     /// or a query,reference CSV (several rows per query allowed). Exactly those count unless
     /// --tolerance widens them.
@@ -283,6 +300,7 @@ fn route(mut a: RunArgs, options: serde_json::Value) -> Result<()> {
         ("--reference-positions", &mut a.reference_positions),
         ("--query-positions", &mut a.query_positions),
         ("--ground-truth", &mut a.ground_truth),
+        ("--model", &mut a.model),
     ] {
         if let Some(path) = p.as_mut() {
             *path = absolute(flag, path)?;
@@ -318,6 +336,10 @@ fn route(mut a: RunArgs, options: serde_json::Value) -> Result<()> {
         },
         truth,
         lat_lon: a.lat_lon,
+        model: a
+            .model
+            .clone()
+            .map(|m| (m, a.normalise.clone(), a.l2_normalise)),
     };
     let mut s = settings(c);
     s.large_epochs = a.epochs;

@@ -69,6 +69,32 @@ impl Planner<'_> {
         Ok(self.plan.weights.clone())
     }
 
+    /// The TorchScript network `m` as the run's front-end (read once): what
+    /// the report names where it names the weights.
+    pub fn model_weights(&mut self, m: &crate::tools::TorchModel) -> WeightsInfo {
+        if self.plan.weights.id.is_empty() {
+            let file = m
+                .path
+                .file_name()
+                .map_or(String::new(), |f| f.to_string_lossy().into_owned());
+            self.plan.weights = WeightsInfo {
+                manifest: m.path.clone(),
+                id: format!("torchscript:{file}"),
+                sha256: m.sha.clone(),
+                description: format!(
+                    "a TorchScript descriptor network ({}, `spl run --model`), input normalised `{}`{}",
+                    m.path.display(),
+                    m.normalise,
+                    if m.l2_normalise { ", outputs L2-normalised" } else { "" }
+                ),
+                paper: false,
+                fitted_on: None,
+                fitted_on_queries: Vec::new(),
+            };
+        }
+        self.plan.weights.clone()
+    }
+
     /// Notes `query` (a query traversal on the CNN front-end, its images'
     /// digest `images_sha`) when the weights were fitted on those very
     /// images: the report then says its numbers are not held out.
@@ -88,9 +114,17 @@ impl Planner<'_> {
         images: (&[std::path::PathBuf], &str),
         args: ExtractArgs,
     ) -> Result<Output> {
-        let w = self.weights()?;
-        let manifest_sha = self.cache.file_sha(&self.s.weights)?;
-        let key = json!({"tool": self.tools.extract, "weights": w.sha256, "manifest": manifest_sha,
+        let network = match &args.model {
+            Some(m) => {
+                json!({"model": m.sha, "normalise": m.normalise, "l2_normalise": m.l2_normalise})
+            }
+            None => {
+                let w = self.weights()?;
+                let manifest_sha = self.cache.file_sha(&self.s.weights)?;
+                json!({"weights": w.sha256, "manifest": manifest_sha})
+            }
+        };
+        let key = json!({"tool": self.tools.extract, "network": network,
             "inputs": {"images": images.1}, "precision": args.precision.as_arg(),
             "bayer": args.bayer.map(|b| b.as_arg()), "resize": "exact", "size": 224});
         let action = Action::Extract {

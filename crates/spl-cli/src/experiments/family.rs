@@ -13,7 +13,7 @@ use crate::settings::Settings;
 use crate::stage::Stage;
 use crate::tools::{
     Arch, Bayer, Distance, EvalArgs, ExtractArgs, GroundTruth, LearnedInputs, MatchArgs, Schedule,
-    TrainArgs,
+    TorchModel, TrainArgs,
 };
 use anyhow::{Context, Result};
 use std::collections::BTreeMap;
@@ -157,9 +157,13 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
 /// Where a family's descriptors come from.
 #[derive(Clone, Debug)]
 pub(crate) enum Source {
-    /// `spl-extract` (VGG16-NetVLAD, the run's weights) on every traversal;
-    /// `bayer`: the Bayer pattern of raw mosaic images (Oxford RobotCar).
-    Cnn { bayer: Option<Bayer> },
+    /// `spl-extract` (VGG16-NetVLAD, the run's weights, or the TorchScript
+    /// network `model` of `spl run --model`) on every traversal; `bayer`: the
+    /// Bayer pattern of raw mosaic images (Oxford RobotCar).
+    Cnn {
+        bayer: Option<Bayer>,
+        model: Option<TorchModel>,
+    },
     /// Pixel descriptors of every traversal in one in-process stage;
     /// `line`: what they are, for the report.
     Pixels { line: String },
@@ -297,7 +301,10 @@ impl Family {
             traversals,
             references,
             pairs,
-            source: Source::Cnn { bayer: None },
+            source: Source::Cnn {
+                bayer: None,
+                model: None,
+            },
             models: MODELS.to_vec(),
             describe: describe_cnn_model,
             classical: classical_on_cnn(s.tw),
@@ -330,19 +337,23 @@ fn descriptors(
     let s = p.s;
     let mut out = BTreeMap::new();
     match &f.source {
-        Source::Cnn { bayer } => {
-            let w = p.weights()?;
+        Source::Cnn { bayer, model } => {
+            let (w, network) = match model {
+                Some(m) => (p.model_weights(m), "TorchScript network"),
+                None => (p.weights()?, "VGG16-NetVLAD, weights"),
+            };
             let args = ExtractArgs {
                 precision: s.precision,
                 bayer: *bayer,
+                model: model.clone(),
             };
             for (t, inp) in &f.traversals {
                 let name = format!("extract-{}-{t}", f.tag);
                 let images = (inp.images.as_slice(), inp.images_sha.as_str());
-                out.insert(t.clone(), p.extract(&name, images, args)?);
+                out.insert(t.clone(), p.extract(&name, images, args.clone())?);
             }
             let line = format!(
-                "VGG16-NetVLAD, weights {}, 224×224, {}{}",
+                "{network} {}, 224×224, {}{}",
                 w.line(),
                 s.precision,
                 bayer

@@ -107,6 +107,7 @@ fn plan(p: &mut Planner, root: &Path) -> Result<Vec<Skipped>> {
     let f = Family {
         source: Source::Cnn {
             bayer: Some(crate::tools::Bayer::Gbrg),
+            model: None,
         },
         ..Family::cnn(
             "oxford",

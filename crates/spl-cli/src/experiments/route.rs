@@ -11,7 +11,7 @@ use crate::plan::{PaperDataset, Plan, Skipped};
 use crate::planner::Planner;
 use crate::settings::Settings;
 use crate::stage::StageCache;
-use crate::tools::{GroundTruth, Schedule};
+use crate::tools::{GroundTruth, Schedule, TorchModel};
 use anyhow::{bail, Context, Result};
 use spl_data::{LocalProjection, PositionUnit, Positions};
 use std::path::{Path, PathBuf};
@@ -52,6 +52,9 @@ pub struct Route {
     pub truth: RouteTruth,
     /// Positions are latitude, longitude in degrees (projected to local metres).
     pub lat_lon: bool,
+    /// A TorchScript descriptor network to extract with instead of the run's
+    /// weights (`--model`): the file, `--normalise`, `--l2-normalise`.
+    pub model: Option<(PathBuf, String, bool)>,
 }
 
 /// A side's frames: its images (natural order), its given descriptors and
@@ -415,7 +418,13 @@ fn family(
                 ""
             }
         ),
-        source: given_source(&rin, &qin).unwrap_or(Source::Cnn { bayer: None }),
+        source: match given_source(&rin, &qin) {
+            Some(given) => given,
+            None => Source::Cnn {
+                bayer: None,
+                model: torch_model(cache, route)?,
+            },
+        },
         ..Family::cnn(
             "route",
             PaperDataset::Route,
@@ -429,6 +438,22 @@ fn family(
 
 /// The front-end of a route whose descriptors are given (both sides, as
 /// `spl run` requires), saying where they came from.
+/// The route's TorchScript network (`--model`), with its digest.
+fn torch_model(cache: &StageCache, route: &Route) -> Result<Option<TorchModel>> {
+    let Some((path, normalise, l2_normalise)) = &route.model else {
+        return Ok(None);
+    };
+    let sha = cache
+        .file_sha(path)
+        .with_context(|| format!("--model {}", path.display()))?;
+    Ok(Some(TorchModel {
+        path: path.clone(),
+        sha,
+        normalise: normalise.clone(),
+        l2_normalise: *l2_normalise,
+    }))
+}
+
 fn given_source(rin: &TraversalInputs, qin: &TraversalInputs) -> Option<Source> {
     let line = |g: &GivenDescriptors| g.line();
     let (r, q) = (rin.given.as_ref()?, qin.given.as_ref()?);

@@ -73,9 +73,20 @@ pub fn extract_cmd(
 ) -> Result<Command> {
     let out = dir.join("descriptors.npy");
     let mut c = Command::new(cache.tool("spl-extract")?);
-    c.arg("--weights")
-        .arg(on.weights)
-        .arg("--list")
+    match &args.model {
+        Some(m) => {
+            c.arg("--model")
+                .arg(&m.path)
+                .args(["--normalise", &m.normalise]);
+            if m.l2_normalise {
+                c.arg("--l2-normalise");
+            }
+        }
+        None => {
+            c.arg("--weights").arg(on.weights);
+        }
+    }
+    c.arg("--list")
         .arg(dir.join("images.txt"))
         .arg("--out")
         .arg(&out)

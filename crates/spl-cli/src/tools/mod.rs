@@ -22,7 +22,7 @@ pub use commands::{eval_cmd, extract_cmd, localize_cmd, match_cmd, perturb_cmd, 
 pub use device::{Device, Precision};
 pub use eval::{EvalArgs, GroundTruth};
 pub use matching::{Distance, MatchArgs, Matcher};
-pub use perturb::{Bayer, ExtractArgs, NoiseUnit, PerturbArgs, Perturbation};
+pub use perturb::{Bayer, ExtractArgs, NoiseUnit, PerturbArgs, Perturbation, TorchModel};
 pub use train::{Arch, Augment, LearnedInputs, Schedule, TrainArgs};
 
 /// SHA-256 of each tool binary, part of the keys of the stages that run it.

@@ -1,6 +1,7 @@
 //! `spl-extract`'s and `spl-perturb`'s options.
 
 use super::Precision;
+use std::path::PathBuf;
 
 /// The Bayer pattern of raw mosaic images (`spl-extract --bayer`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -18,14 +19,30 @@ impl Bayer {
     }
 }
 
+/// A TorchScript descriptor network to extract with instead of the run's
+/// VGG16-NetVLAD weights (`spl-extract --model`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TorchModel {
+    /// The `.pt` file.
+    pub path: PathBuf,
+    /// Its sha256 (for stage keys and the report).
+    pub sha: String,
+    /// `--normalise` (`imagenet`, `caffe-bgr`, `none`, or means and stds).
+    pub normalise: String,
+    /// `--l2-normalise`.
+    pub l2_normalise: bool,
+}
+
 /// `spl-extract` options besides the run's weights and device (the image
 /// list and output are the stage's).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ExtractArgs {
     /// `--precision`.
     pub precision: Precision,
     /// `--bayer` (None: images as stored).
     pub bayer: Option<Bayer>,
+    /// `--model` (None: the run's weights).
+    pub model: Option<TorchModel>,
 }
 
 /// How `spl-perturb --unit` reads a noise σ and an offset.
