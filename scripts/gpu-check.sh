@@ -80,14 +80,14 @@ sys.exit(0 if worst <= limit else 1)
 PY
 }
 
-# The same best reference for every query in two localisations.
+# The same best reference for every query in two localisations (WHAT names them).
 same_matches() {
-  "$py" - "$1/matches.csv" "$2/matches.csv" <<'PY'
+  "$py" - "$1/matches.csv" "$2/matches.csv" "$3" <<'PY'
 import sys
 rows = [[l.strip() for l in open(p) if l.strip() and not l[0].isalpha()] for p in sys.argv[1:3]]
 best = [[r.split(",")[:2] for r in rs] for rs in rows]
 same = sum(a == b for a, b in zip(*best))
-print(f"gpu-check: localisation on CUDA and on the CPU: {same} of {len(best[0])} queries name the same best reference")
+print(f"gpu-check: {sys.argv[3]}: {same} of {len(best[0])} queries name the same best reference")
 sys.exit(0 if same == len(best[0]) == len(best[1]) else 1)
 PY
 }
@@ -99,7 +99,7 @@ localise cpu
 if [ "$cpu_only" = 1 ]; then
   # The comparisons themselves, on the CPU side against itself.
   agree "$work/cpu/day_left-fp32.npy" "$work/cpu/day_left-fp32.npy" 1e-4 "self-check, fp32 day_left"
-  same_matches "$work/localise-cpu" "$work/localise-cpu"
+  same_matches "$work/localise-cpu" "$work/localise-cpu" "self-check, localisation on the CPU"
   echo "gpu-check: --cpu-only: the CUDA half is skipped; CPU half ok"
   exit 0
 fi
@@ -124,6 +124,6 @@ for t in day_left night_right; do
   agree "$work/cpu/$t-fp32.npy" "$work/cuda/$t-fp32.npy" 1e-4 "fp32 $t, CUDA against CPU" || status=1
   agree "$work/cuda/$t-fp32.npy" "$work/cuda/$t-bf16.npy" 1e-2 "bf16 $t against fp32, CUDA" || status=1
 done
-same_matches "$work/localise-cpu" "$work/localise-cuda" || status=1
+same_matches "$work/localise-cpu" "$work/localise-cuda" "localisation on CUDA and on the CPU" || status=1
 [ "$status" = 0 ] && echo "gpu-check: CUDA and CPU agree" || echo "gpu-check: CUDA and CPU DISAGREE (lines above)" >&2
 exit "$status"
