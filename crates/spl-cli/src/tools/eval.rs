@@ -65,15 +65,6 @@ impl GroundTruth {
         self.choice.metres()
     }
 
-    /// The frame tolerance the evaluation applies (the single-tolerance
-    /// tables' ±t); `None` when judged by position.
-    pub fn frame_tolerance(&self) -> Option<usize> {
-        match self.choice.tolerance() {
-            spl_eval::Tolerance::Frames(t) => Some(t),
-            spl_eval::Tolerance::Metres(_) => None,
-        }
-    }
-
     pub(super) fn to_args(&self) -> Vec<String> {
         self.choice.to_args()
     }
