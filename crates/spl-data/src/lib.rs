@@ -11,7 +11,8 @@
 //! documented repair (Nordland's corrupt GPS rows, tail padding, St Lucia's
 //! latitude sign, Oxford's absent chunks) is a [`Repair`] in the result.
 //! [`geo`] converts latitude/longitude to local metres for metre tolerances;
-//! [`fetch`] verifies checksums and fills `data/cache/`.
+//! [`fetch`] verifies checksums and fills `data/cache/`; [`shards`] joins the
+//! descriptor files of `spl-extract --shard I/N` run on many machines.
 //!
 //! This crate must not depend on libtorch, on image decoding, or on any
 //! workspace crate other than `spl-core`.
@@ -25,6 +26,7 @@ pub mod geo;
 pub mod nordland;
 pub mod oxford;
 pub mod resolve;
+pub mod shards;
 pub mod st_lucia;
 pub mod text;
 pub mod traversal;

@@ -12,12 +12,16 @@
 //! they were read; a resumed run recomputes every batch whose images no longer
 //! match, so a replaced image never keeps its predecessor's descriptor. Both
 //! outputs are written atomically, and nothing is overwritten without `force`.
+//! With [`ExtractOptions::shard`] only that shard's slice of the images is
+//! encoded ([`crate::shard`]), its rows still numbered by frame of the whole
+//! list, and the sidecar records the shard for `spl-data merge`.
 
 use crate::bayer::Bayer;
 use crate::error::{Error, Result};
 use crate::frontend::FrontEnd;
 use crate::net::Precision;
 use crate::preprocess::{load_image, to_chw_with, Normalise, Resize};
+use crate::shard::{ShardRecord, ShardSpec};
 use crate::weights::Loaded;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -43,6 +47,10 @@ pub struct ExtractOptions {
     pub skip_bad: bool,
     /// Replace existing outputs and discard a partial run that does not match.
     pub force: bool,
+    /// Encode only this shard of the images ([`crate::shard`]; `spl-extract
+    /// --shard`); `None` encodes them all.
+    #[serde(skip)]
+    pub shard: Option<ShardSpec>,
     /// The run record (`spl_core::record`) written into the sidecar as
     /// `"record"`; `None` writes none. Not part of a partial run's fingerprint.
     #[serde(skip)]
@@ -61,6 +69,7 @@ impl Default for ExtractOptions {
             bayer: None,
             skip_bad: false,
             force: false,
+            shard: None,
             record: None,
         }
     }
@@ -112,6 +121,11 @@ pub struct Sidecar {
     pub runtime: serde_json::Value,
     pub timings: Timings,
     pub spl_version: &'static str,
+    /// With [`ExtractOptions::shard`]: the shard, the frames of its slice
+    /// and the whole list it is a slice of (`frames` are indices in that
+    /// whole list).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardRecord>,
     /// What made the descriptors ([`ExtractOptions::record`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub record: Option<spl_core::record::RunRecord>,
@@ -212,6 +226,9 @@ fn fingerprint(images: &[PathBuf], weights_sha: &str, opts: &ExtractOptions) -> 
     if let Some(b) = opts.bayer {
         h.update(format!("bayer {b}"));
     }
+    if let Some(s) = &opts.shard {
+        h.update(format!("shard {} {}", s.shard, s.list_sha256));
+    }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
@@ -254,13 +271,32 @@ pub fn extract_with(
 ) -> Result<Sidecar> {
     let side = sidecar_path(out);
     check_start(out, &side, opts)?;
+    let (images, shard) = match &opts.shard {
+        None => (images, None),
+        Some(spec) => {
+            let (slice, record) =
+                spec.select(images, opts.batch_size)
+                    .map_err(|reason| Error::Param {
+                        name: "--shard".into(),
+                        value: spec.shard.to_string(),
+                        reason,
+                    })?;
+            (slice, Some(record))
+        }
+    };
+    let first = shard.as_ref().map_or(0, |s| s.first_frame);
     let t0 = Instant::now();
     let weights_sha = front.sha256()?;
     let pdir = partial_dir(out);
     let key = front.fingerprint_key(&weights_sha);
     open_partial(&pdir, out, fingerprint(images, &key, opts), opts)?;
     front.prepare(opts.precision);
-    let batches: Vec<&[PathBuf]> = images.chunks(opts.batch_size).collect();
+    // Each batch with the index of its first image in the whole list.
+    let batches: Vec<(usize, &[PathBuf])> = images
+        .chunks(opts.batch_size)
+        .enumerate()
+        .map(|(bi, c)| (first + bi * opts.batch_size, c))
+        .collect();
     let work = run_batches(front, &batches, images.len(), &pdir, opts, device, progress)?;
     let (rows, all) = assemble(&pdir, batches.len(), front.known_dim(), images.len())?;
     let total = t0.elapsed().as_secs_f64();
@@ -289,6 +325,7 @@ pub fn extract_with(
         runtime,
         timings: work.timings(total),
         spl_version: env!("CARGO_PKG_VERSION"),
+        shard,
         record: opts.record.clone(),
     };
     spl_core::npy::write_f32(out, &all)?;
@@ -383,11 +420,12 @@ impl BatchWork {
     }
 }
 
-/// Every batch into `pdir` (`batch-NNNNNN.{npy,json}`): a finished batch
-/// whose images are unchanged is kept, any other one computed.
+/// Every batch (the index of its first image in the whole list, its images)
+/// into `pdir` (`batch-NNNNNN.{npy,json}`): a finished batch whose images
+/// are unchanged is kept, any other one computed.
 fn run_batches(
     front: &mut FrontEnd,
-    batches: &[&[PathBuf]],
+    batches: &[(usize, &[PathBuf])],
     n_images: usize,
     pdir: &Path,
     opts: &ExtractOptions,
@@ -395,7 +433,7 @@ fn run_batches(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<BatchWork> {
     let mut work = BatchWork::default();
-    for (bi, chunk) in batches.iter().enumerate() {
+    for (bi, &(first, chunk)) in batches.iter().enumerate() {
         let npy = pdir.join(format!("batch-{bi:06}.npy"));
         let rec = pdir.join(format!("batch-{bi:06}.json"));
         // Stamped before reading: an image changed while it is read stamps
@@ -414,7 +452,7 @@ fn run_batches(
         }
         let td = Instant::now();
         let norm = front.normalise();
-        let (record, planes) = decode_batch(&norm, chunk, bi * opts.batch_size, opts)?;
+        let (record, planes) = decode_batch(&norm, chunk, first, opts)?;
         work.seconds_decode += td.elapsed().as_secs_f64();
         let tn = Instant::now();
         let (desc, dim) = encode_planes(front, &planes, device, opts.precision)?;

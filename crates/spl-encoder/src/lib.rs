@@ -6,7 +6,8 @@
 //! and strict safetensors loading ([`weights`]), fitting NetVLAD centroids
 //! and PCA whitening on a reference traversal for the offline default
 //! weights ([`fit`]), and batched, resumable extraction to `.npy`
-//! ([`extract`]), by our network or by any TorchScript one
+//! ([`extract`]; one slice of the images on each of many machines with
+//! [`shard`]), by our network or by any TorchScript one
 //! ([`torchscript`]; the two behind [`frontend::FrontEnd`]). It runs on
 //! libtorch through `tch`; it must not know about sequence models, matchers
 //! or evaluation.
@@ -19,6 +20,7 @@ pub mod frontend;
 pub mod manifest;
 pub mod net;
 pub mod preprocess;
+pub mod shard;
 pub mod torchscript;
 pub mod weights;
 
@@ -29,5 +31,6 @@ pub use net::{
     resolve_precision, Encoder, EncoderConfig, Precision, PrecisionChoice, PrecisionResolution,
 };
 pub use preprocess::{InputNorm, Normalise, Resize};
+pub use shard::Shard;
 pub use torchscript::TorchScript;
 pub use weights::Manifest;

@@ -6,6 +6,7 @@
 //! spl-data check nordland_64x32 summer --standardise
 //! spl-data fetch gardens_point                  # verify + link from the mirror, or download
 //! spl-data verify nordland_gps --dir ../shared/data/nordland_gps
+//! spl-data merge --out city.npy city.shard-*.npy   # join spl-extract --shard I/N outputs
 //! ```
 
 use anyhow::{bail, Context, Result};
@@ -16,7 +17,7 @@ use spl_data::resolve::{self, Dataset, LoadOptions};
 use spl_data::{frames, LocalProjection, PositionUnit, Traversal};
 use std::path::{Path, PathBuf};
 
-/// List, check, verify and fetch the datasets of the SPL paper.
+/// List, check, verify and fetch the datasets of the SPL paper; merge sharded extractions.
 #[derive(Parser)]
 #[command(name = "spl-data", version)]
 struct Cli {
@@ -63,6 +64,15 @@ enum Cmd {
     },
     /// Verify and link/copy from the mirror into data/cache, or download.
     Fetch(FetchArgs),
+    /// Join the descriptor files of `spl-extract --shard I/N` (shards 0/N … N−1/N of one image
+    /// list, given in any order) into OUT and its sidecar, as one unsharded spl-extract run
+    /// writes them (the same bytes on the same kind of machine; rows numbered by frame of the
+    /// whole list). Refused, naming the file and the problem, unless every shard is there once,
+    /// their slices cover the list with no overlap or gap, and they share the list (its length
+    /// and sha256), the weights (sha256), preprocessing, precision and spl version. Reads only
+    /// the .npy files and their .json sidecars (no libtorch). Both outputs are written
+    /// atomically.
+    Merge(MergeArgs),
     /// (Maintainers) print the checksum listing and tree digests of a folder.
     Checksums {
         /// Dataset name (for its tree folders).
@@ -102,6 +112,20 @@ struct CheckArgs {
     /// Print each repair in full (default: the first 10 per traversal).
     #[arg(long)]
     all_repairs: bool,
+}
+
+// The flags of `merge` (the subcommand's help text is its variant's doc).
+#[derive(Args)]
+struct MergeArgs {
+    /// The shards' descriptor files (.npy, each with its .json sidecar beside it).
+    #[arg(required = true, value_name = "SHARD.npy")]
+    shards: Vec<PathBuf>,
+    /// The merged descriptor file (.npy); its sidecar goes beside it with .json.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Overwrite existing outputs.
+    #[arg(long)]
+    force: bool,
 }
 
 // The flags of `fetch` (the subcommand's help text is its variant's doc).
@@ -147,7 +171,27 @@ fn run(cli: Cli) -> Result<()> {
         Cmd::Verify { dataset, dir } => verify(&dataset, dir),
         Cmd::Fetch(args) => fetch_datasets(args),
         Cmd::Checksums { dataset, dir } => checksums(&dataset, &dir),
+        Cmd::Merge(args) => merge(args),
     }
+}
+
+/// `merge`: the shards of `spl-extract --shard` into one descriptor file.
+fn merge(args: MergeArgs) -> Result<()> {
+    let mut record = spl_core::record::RunRecord::start("spl-data", env!("CARGO_PKG_VERSION"));
+    record.resolve("subcommand", "merge");
+    record.resolve("shards", &args.shards);
+    let m = spl_data::shards::merge(&args.shards, &args.out, args.force, Some(record))
+        .with_context(|| format!("merging into {}", args.out.display()))?;
+    println!(
+        "spl-data merge: wrote {} ({} × {}, {} skipped) from {} shards; sidecar {}",
+        args.out.display(),
+        m.rows,
+        m.dim,
+        m.skipped,
+        m.shards,
+        spl_core::frames::sidecar_path(&args.out).display()
+    );
+    Ok(())
 }
 
 /// `list`: every dataset, where it is found and its traversals.

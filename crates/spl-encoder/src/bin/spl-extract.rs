@@ -5,8 +5,10 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use spl_encoder::extract::{self, ExtractOptions};
+use spl_encoder::shard::{self, ShardSpec};
 use spl_encoder::{
-    resolve_precision, weights, Bayer, FrontEnd, Normalise, PrecisionChoice, Resize, TorchScript,
+    resolve_precision, weights, Bayer, FrontEnd, Normalise, PrecisionChoice, Resize, Shard,
+    TorchScript,
 };
 use spl_torch::DeviceChoice;
 use std::path::PathBuf;
@@ -23,6 +25,10 @@ use std::path::PathBuf;
 /// kept in OUT.partial/ so an interrupted run resumes where it stopped; a batch
 /// whose images changed since (size, modification time, inode) is computed
 /// again.
+///
+/// Across machines: each of N jobs runs `--shard I/N` (I = 0 … N−1) with its own
+/// OUT, and `spl-data merge --out ALL.npy SHARD.npy…` joins their outputs into the
+/// file one unsharded run writes (README: "Extraction on many machines").
 #[derive(Parser, Debug)]
 #[command(version, about, long_about)]
 struct Args {
@@ -82,6 +88,18 @@ struct Args {
     /// Skip unreadable or corrupt images (listed in the sidecar) instead of stopping.
     #[arg(long)]
     skip_bad: bool,
+    /// Encode only the I-th of N contiguous slices of the images, counted from 0: 0/4, 1/4,
+    /// 2/4, 3/4 (Slurm: --array=0-3 with --shard $SLURM_ARRAY_TASK_ID/4; a Kubernetes indexed
+    /// Job: --shard $JOB_COMPLETION_INDEX/4; GNU parallel: --shard {}/4 ... ::: 0 1 2 3).
+    /// Slices end on batch boundaries (--batch-size), so each shard's batches are an unsharded
+    /// run's and the joined file equals that run's byte for byte on the same kind of machine;
+    /// there can be at most as many shards as batches. Rows are still numbered by frame of the
+    /// whole list (sidecar `frames`); the sidecar's `shard` records I, N, the slice's first and
+    /// last frame, the list's length and its sha256 (of the names relative to the --images
+    /// folder or the --list's folder), which `spl-data merge` checks. Each shard resumes on its
+    /// own (OUT.partial/).
+    #[arg(long, value_name = "I/N", value_parser = spl_encoder::shard::parse_shard)]
+    shard: Option<Shard>,
     /// Overwrite existing outputs, and discard a partial run made with other settings.
     #[arg(long)]
     force: bool,
@@ -125,6 +143,10 @@ fn run() -> Result<()> {
     }
     let resize = resize_of(&args)?;
     let images = images_of(&args, resize)?;
+    let shard = args.shard.map(|shard| ShardSpec {
+        shard,
+        list_sha256: shard::list_sha256(&images, list_base(&args)),
+    });
     let mut net = load_network(&args, device)?;
     if let Net::TorchScript(t) = &net {
         record.resolve("weights_id", t.id());
@@ -142,9 +164,14 @@ fn run() -> Result<()> {
         bayer: args.bayer,
         skip_bad: args.skip_bad,
         force: args.force,
+        shard,
         record: Some(record),
     };
     let bar = progress_bar(args.quiet, images.len());
+    let out_what = match &args.shard {
+        Some(s) => format!("shard {s} of the {} images", images.len()),
+        None => format!("{} images", images.len()),
+    };
     let runtime = serde_json::to_value(&rt)?;
     let mut front = match &mut net {
         Net::Native(l) => FrontEnd::Native(l),
@@ -157,7 +184,10 @@ fn run() -> Result<()> {
         &opts,
         device,
         runtime,
-        &mut |done, _| bar.set_position(done as u64),
+        &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64)
+        },
     )
     .with_context(|| format!("extracting to {}", args.out.display()))?;
     bar.finish_and_clear();
@@ -165,6 +195,12 @@ fn run() -> Result<()> {
         eprintln!(
             "spl-extract: {} batch(es) of the interrupted run computed again: their images changed",
             sidecar.timings.recomputed_batches
+        );
+    }
+    if let Some(s) = &sidecar.shard {
+        eprintln!(
+            "spl-extract: {out_what}: frames {} to {}",
+            s.first_frame, s.last_frame
         );
     }
     eprintln!(
@@ -223,6 +259,16 @@ fn images_of(args: &Args, resize: Resize) -> Result<Vec<std::path::PathBuf>> {
         );
     }
     Ok(images)
+}
+
+/// The folder that `--images` or `--list` names images relative to (for
+/// the list's sha256 of a shard).
+fn list_base(args: &Args) -> &std::path::Path {
+    match (&args.images, &args.list) {
+        (Some(dir), _) => dir,
+        (None, Some(list)) => list.parent().unwrap_or(std::path::Path::new("")),
+        _ => std::path::Path::new(""),
+    }
 }
 
 /// The network: ours or a TorchScript one.
