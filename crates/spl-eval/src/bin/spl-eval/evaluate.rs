@@ -15,18 +15,32 @@ use std::path::{Path, PathBuf};
 /// Every file `spl-eval evaluate` may write into its folder: a new run
 /// replaces all of them (an older run's figures are not kept beside a run
 /// without figures).
-const EVALUATE_OUTPUTS: [&str; 10] = [
+const EVALUATE_OUTPUTS: [&str; 19] = [
     "metrics.json",
     "metrics.csv",
     "pr_curves.csv",
     "report.md",
     "pr.png",
     "pr.svg",
+    "pr-learned.png",
+    "pr-learned.svg",
+    "pr-classical.png",
+    "pr-classical.svg",
+    "pr-beyond.png",
+    "pr-beyond.svg",
     "auc_vs_tolerance.png",
     "auc_vs_tolerance.svg",
+    "auc_summary.png",
+    "auc_summary.svg",
+    FIGURES_PROVENANCE,
     "strip.png",
     "strip.svg",
 ];
+
+/// The provenance of the evaluation's PR, tolerance and summary figures
+/// (their inputs with SHA-256, the tool), beside them: the images carry a
+/// one-line caption.
+const FIGURES_PROVENANCE: &str = "figures.provenance.txt";
 
 pub(crate) fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     let mut clock = Clock::new(a.timings);
@@ -159,9 +173,11 @@ fn selection(
     })
 }
 
-/// Renders the PR and AUC-vs-tolerance figures, and the strip of the
-/// methods' top-1 matches when `images` (reference, query) are given, into
-/// `files`; returns the PNG names the report shows.
+/// Renders the PR figures (every method, and each group of methods), the
+/// AUC-vs-tolerance figure, the AUC summary at ±2/±10 and, when `images`
+/// (reference, query) are given, the strip of the methods' top-1 matches
+/// into `files`, with the figures' provenance in [`FIGURES_PROVENANCE`];
+/// returns the PNG names the report shows.
 fn figures(
     a: &EvaluateArgs,
     report: &Report,
@@ -173,18 +189,29 @@ fn figures(
     let out = &a.common.out;
     let mut figures = Vec::new();
     plot::load_font(a.common.font.as_deref())?;
-    for (stem, chart) in [
-        ("pr", plot::pr_chart(report)),
-        ("auc_vs_tolerance", plot::auc_vs_tolerance_chart(report)),
-    ] {
+    let mut charts: Vec<(String, plot::Figure)> =
+        vec![("pr".into(), plot::pr_chart(report).into())];
+    for (g, c) in plot::pr_group_charts(report) {
+        charts.push((format!("pr-{}", g.key()), c.into()));
+    }
+    charts.push((
+        "auc_vs_tolerance".into(),
+        plot::auc_vs_tolerance_chart(report).into(),
+    ));
+    charts.push(("auc_summary".into(), plot::auc_summary_chart(report).into()));
+    for (stem, chart) in &charts {
         add_figure(
             files,
             &mut figures,
             out,
             stem,
-            plot::render(&chart, &out.join(stem))?,
+            plot::render(chart, &out.join(stem))?,
         );
     }
+    files.add(
+        out.join(FIGURES_PROVENANCE),
+        plot::provenance_text(&plot::provenance(report)),
+    );
     if let Some((refs, qs)) = images {
         let input = strip::StripInput {
             title: plot_title(report, "Top-1 matches"),

@@ -11,15 +11,15 @@ fn points_and_caption(
     path: &Path,
     x: &str,
     captions: &[String],
-) -> Result<(Vec<io::Point>, Vec<String>)> {
+) -> Result<(Vec<io::Point>, plot::Captions)> {
     let points = io::read_points(path, x).with_context(|| format!("reading {}", path.display()))?;
     let caption = plot::points_caption(path, captions)?;
     Ok((points, caption))
 }
 
 /// Renders one chart as STEM.png / STEM.svg into `common.out`.
-fn write_chart(common: &CommonArgs, stem: &str, chart: &plot::LineChart) -> Result<()> {
-    for p in plot::write_chart(chart, &common.out, stem, common.force)? {
+fn write_chart(common: &CommonArgs, stem: &str, chart: plot::LineChart) -> Result<()> {
+    for p in plot::write_chart(&chart.into(), &common.out, stem, common.force)? {
         println!("{}", p.display());
     }
     Ok(())
@@ -37,7 +37,7 @@ pub(crate) fn points_cmd(a: &PointsArgs, latency: bool) -> Result<()> {
     } else {
         ("auc_vs_tw", plot::auc_vs_tw_chart(&points, caption))
     };
-    write_chart(&a.common, stem, &chart)
+    write_chart(&a.common, stem, chart)
 }
 
 pub(crate) fn sweep_cmd(a: &SweepArgs) -> Result<()> {
@@ -48,5 +48,5 @@ pub(crate) fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     plot::load_font(a.common.font.as_deref())?;
     let x_label = a.x_label.clone().unwrap_or_else(|| a.x_column.clone());
     let chart = plot::auc_vs_level_chart(&points, &a.title, &x_label, caption);
-    write_chart(&a.common, &a.stem, &chart)
+    write_chart(&a.common, &a.stem, chart)
 }
