@@ -50,31 +50,52 @@ pub(super) struct Figure<'a> {
     pub csv: PathBuf,
     /// The CSV's content (`method,X,auc`).
     pub points: String,
-    /// Caption lines under the plot; the CSV's hash and the library's
-    /// version follow them.
+    /// Caption lines under the plot (at most three once wrapped); the
+    /// provenance sidecar repeats them and adds the CSV's hash and the
+    /// library's version.
     pub caption: Vec<String>,
     /// Folder of `STEM.png` and `STEM.svg`.
     pub out: PathBuf,
     pub stem: &'a str,
 }
 
+/// The sidecar of a figure's provenance, beside its points CSV
+/// (`STEM.provenance.txt` for `STEM.csv`).
+pub(super) fn provenance_path(csv: &Path) -> PathBuf {
+    csv.with_extension("provenance.txt")
+}
+
+/// The chart of a figure whose points CSV is written: the CSV read back,
+/// the caption on the image and the CSV's hash and the library's version
+/// in the provenance.
+pub(super) fn chart(f: &Figure) -> Result<plot::Figure> {
+    let points = io::read_points(&f.csv, f.chart.x_column())
+        .with_context(|| format!("reading {}", f.csv.display()))?;
+    let text = plot::points_caption(&f.csv, &f.caption)?;
+    Ok(match &f.chart {
+        Chart::Tw => plot::auc_vs_tw_chart(&points, text),
+        Chart::Latency => plot::auc_vs_latency_chart(&points, text)?,
+        Chart::Level { title, x_label, .. } => {
+            plot::auc_vs_level_chart(&points, title, x_label, text)
+        }
+    }
+    .into())
+}
+
 /// Writes the figure's points CSV, then draws the figure (overwriting an
-/// older one). Returns the PNG's path, or the error that stopped it.
+/// older one) and writes its provenance beside the CSV
+/// ([`provenance_path`]). Returns the PNG's path, or the error that
+/// stopped it.
 pub(super) fn draw(f: &Figure) -> Result<PathBuf> {
     spl_core::write_atomic(&f.csv, |w| w.write_all(f.points.as_bytes()))
         .with_context(|| format!("writing {}", f.csv.display()))?;
-    let points = io::read_points(&f.csv, f.chart.x_column())
-        .with_context(|| format!("reading {}", f.csv.display()))?;
-    let caption = plot::points_caption(&f.csv, &f.caption)?;
     plot::load_font(None)?;
-    let chart = match &f.chart {
-        Chart::Tw => plot::auc_vs_tw_chart(&points, caption),
-        Chart::Latency => plot::auc_vs_latency_chart(&points, caption)?,
-        Chart::Level { title, x_label, .. } => {
-            plot::auc_vs_level_chart(&points, title, x_label, caption)
-        }
-    };
+    let chart = chart(f)?;
     plot::write_chart(&chart, &f.out, f.stem, true)?;
+    let side = provenance_path(&f.csv);
+    let text = plot::provenance_text(chart.provenance());
+    spl_core::write_atomic(&side, |w| w.write_all(text.as_bytes()))
+        .with_context(|| format!("writing {}", side.display()))?;
     Ok(f.out.join(format!("{}.png", f.stem)))
 }
 
@@ -163,5 +184,12 @@ mod tests {
         assert_eq!(png, f.out.join("auc_vs_tw.png"));
         assert!(png.is_file() && f.out.join("auc_vs_tw.svg").is_file());
         assert_eq!(std::fs::read_to_string(&f.csv).unwrap(), f.points);
+        // The provenance is beside the CSV, not on the image.
+        let side = std::fs::read_to_string(provenance_path(&f.csv)).unwrap();
+        assert!(side.starts_with("a caption\npoints: "), "{side}");
+        assert!(
+            side.contains("sha256:") && side.contains("spl-eval "),
+            "{side}"
+        );
     }
 }

@@ -8,6 +8,30 @@ use crate::tools::Device;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// An evaluation's figures (`spl-eval evaluate`'s PNGs) that the report
+/// shows, with what each shows.
+const FIGURES: [(&str, &str); 7] = [
+    ("auc_summary.png", "AUC of every method at ±2 and ±10"),
+    ("pr.png", "precision–recall, every method"),
+    (
+        "pr-learned.png",
+        "precision–recall, SPL, its ablations and BL",
+    ),
+    (
+        "pr-classical.png",
+        "precision–recall, the classical methods",
+    ),
+    (
+        "pr-beyond.png",
+        "precision–recall, beyond the paper (fusion)",
+    ),
+    ("auc_vs_tolerance.png", "AUC against tolerance"),
+    (
+        "strip.png",
+        "top-1 match of 10 evenly spaced queries (green correct, red wrong)",
+    ),
+];
+
 /// `## Figures`, then per experiment its front-end, training, queries and
 /// ground truth, the evaluation's figures (copied into `figures/`) and its
 /// methods.
@@ -34,17 +58,17 @@ pub(super) fn experiments(o: &mut String, all: &[Evaluated], run_dir: &Path) {
                 e.eval.path("metrics.json").display()
             );
         }
-        for (f, cap) in [
-            ("pr.png", "precision–recall"),
-            ("auc_vs_tolerance.png", "AUC against tolerance"),
-            (
-                "strip.png",
-                "top-1 match of 10 evenly spaced queries (green correct, red wrong)",
-            ),
-        ] {
+        for (f, cap) in FIGURES {
             if let Some(rel) = copy_figure(&e.eval.path(f), run_dir, &format!("{}-{f}", e.id)) {
                 let _ = writeln!(o, "![{} — {cap}]({rel})\n", e.title);
             }
+        }
+        let side = "figures.provenance.txt";
+        if let Some(rel) = copy_figure(&e.eval.path(side), run_dir, &format!("{}-{side}", e.id)) {
+            let _ = writeln!(
+                o,
+                "Provenance of these figures (every input with its SHA-256, the tool): [{rel}]({rel})\n"
+            );
         }
         let _ = writeln!(o, "Methods:\n");
         for m in &e.methods {
@@ -280,6 +304,65 @@ mod tests {
             &mut failed,
         );
         assert!(o.is_empty() && failed.is_empty(), "{o}");
+    }
+
+    /// The issue-34 check on every figure of a fixture report with the
+    /// report's methods: the evaluation's (PR curves of all methods and of
+    /// each group, AUC against tolerance, the AUC summary) and the ones the
+    /// report draws from points (latency, TW), as drawn on both backends.
+    #[test]
+    fn every_figure_of_a_fixture_report_passes_the_layout_check() {
+        use spl_eval::plot;
+        if plot::find_font(None).is_err() {
+            eprintln!("no font on this machine: drawing not tested");
+            return;
+        }
+        plot::load_font(None).unwrap();
+        let labels = &fixtures::REPORT_METHODS[..];
+        let r = fixtures::report_at_level(labels, 1);
+        let mut figs: Vec<(String, plot::Figure)> = vec![
+            ("pr".into(), plot::pr_chart(&r).into()),
+            (
+                "auc_vs_tolerance".into(),
+                plot::auc_vs_tolerance_chart(&r).into(),
+            ),
+            ("auc_summary".into(), plot::auc_summary_chart(&r).into()),
+        ];
+        for (g, c) in plot::pr_group_charts(&r) {
+            figs.push((format!("pr-{}", g.key()), c.into()));
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        let latency: String = labels
+            .iter()
+            .enumerate()
+            .map(|(k, m)| format!("{m},{},{}\n", 0.3 + 2.0 * k as f64, 0.9 - 0.02 * k as f64))
+            .collect();
+        let tw: String = ["SPL", "BL-DeepSeqSLAM"]
+            .iter()
+            .flat_map(|m| [4, 10, 20].map(|t| format!("{m},{t},{}\n", t as f64 / 25.0)))
+            .collect();
+        for (chart, x, points, stem) in [
+            (Chart::Latency, "latency_s", latency, "auc_vs_latency"),
+            (Chart::Tw, "tw", tw, "auc_vs_tw"),
+        ] {
+            let f = Figure {
+                chart,
+                csv: tmp.path().join(format!("{stem}.csv")),
+                points: format!("method,{x},auc\n{points}"),
+                caption: vec!["Nordland 64×32 summer→winter, 3,576 frames, AUC at ±2 frames; pixel descriptors (no CNN); CPU, this machine".into()],
+                out: tmp.path().join(stem),
+                stem,
+            };
+            draw::draw(&f).unwrap();
+            figs.push((stem.into(), draw::chart(&f).unwrap()));
+        }
+        assert_eq!(figs.len(), 8);
+        for (name, fig) in &figs {
+            let (_, drawn) = plot::render_drawn(fig, Path::new(name)).unwrap();
+            for d in &drawn {
+                d.check().unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
+        }
     }
 
     #[test]

@@ -129,3 +129,80 @@ pub(super) fn report(labels: &[&str]) -> Report {
         evaluation,
     }
 }
+
+/// The methods of `make reproduce`'s report, in its order (the sweeps add
+/// the two augmented SPLs).
+pub(super) const REPORT_METHODS: [&str; 18] = [
+    "SPL",
+    "BL-DeepSeqSLAM",
+    "SPL-descriptors-only",
+    "SPL-positions-only",
+    "SPL-noise-aug",
+    "SPL-speed-aug",
+    "Fusion",
+    "Pairwise",
+    "SeqSLAM-cosine",
+    "SeqSLAM-SAD-pixels",
+    "DD",
+    "HMM",
+    "ABLE",
+    "OPR",
+    "ISM",
+    "MCN",
+    "VPR",
+    "Fusion-descriptors-only",
+];
+
+/// An evaluation of `labels` on 60 aligned places, ±2 frames, at a
+/// perturbation's `level`: method k is wrong (30 places off) on the
+/// queries q with (7q + 13k) mod 60 below its share; a learned model's
+/// share grows with the level, the others' does not (they read no
+/// positions), so their AUC is the same at every level.
+pub(super) fn report_at_level(labels: &[&str], level: usize) -> Report {
+    let n = 60;
+    let gt = spl_eval::GroundTruth::frames(n, n, 2, spl_eval::QueryToReference::Identity).unwrap();
+    let methods: Vec<MethodInput> = labels
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let learned = l.starts_with("SPL") || l.starts_with("BL") || *l == "Fusion";
+            let share = if learned {
+                (level * 6 + k).min(n - 1)
+            } else {
+                (3 * k) % n
+            };
+            let best = |q: usize| {
+                if (7 * q + 13 * k) % n < share {
+                    (q + 30) % n
+                } else {
+                    q
+                }
+            };
+            let s = Array2::from_shape_fn((n, n), |(r, q)| {
+                if r == best(q) {
+                    1.0 + ((q * 17 + k) % n) as f32
+                } else {
+                    0.0
+                }
+            });
+            MethodInput::new(l, Some(spl_core::ScoreMatrix::new(s)), None).unwrap()
+        })
+        .collect();
+    let settings = spl_eval::EvalSettings::paper(&gt);
+    let evaluation =
+        spl_eval::evaluate(&methods, &gt, &spl_eval::QuerySelection::All, &settings).unwrap();
+    let mut provenance = spl_eval::Provenance::new(Vec::new(), Vec::new(), Default::default());
+    let e = &mut provenance.experiment;
+    e.dataset = Some("gardens_point".into());
+    e.reference = Some("day_left".into());
+    e.query = Some("night_right".into());
+    e.tw = Some(10);
+    e.weights = Some(
+        "offline-imagenet-vgg16-netvlad8-gp-dayright (sha256 1393ea963746…), NOT the paper's"
+            .into(),
+    );
+    Report {
+        provenance,
+        evaluation,
+    }
+}

@@ -281,7 +281,9 @@ fn verdict(
     None
 }
 
-/// The sweep's figure at ±`t` frames and the link to its points.
+/// The sweep's figure at ±`t` frames and the links to its points and its
+/// provenance. A method the perturbation leaves alone (the same AUC at
+/// every level) is drawn as a thin dashed reference line.
 fn figure(
     o: &mut String,
     sw: &Sweep,
@@ -328,7 +330,7 @@ fn figure(
     }
     let _ = writeln!(
         o,
-        "Points: [figures/sweeps/{stem}.csv](figures/sweeps/{stem}.csv)\n"
+        "Points: [figures/sweeps/{stem}.csv](figures/sweeps/{stem}.csv); provenance (the points' SHA-256, the tool): [figures/sweeps/{stem}.provenance.txt](figures/sweeps/{stem}.provenance.txt)\n"
     );
 }
 
@@ -479,6 +481,67 @@ mod tests {
         let f = fusion_verdict(&sw, &reports, "Fusion", 2);
         assert!(f.contains("noise = 0:") && f.contains("against SPL"), "{f}");
         assert!(!f.contains("noise = 5"), "{f}");
+    }
+
+    /// The issue-34 check on the report's own sweep figures: with the
+    /// report's 18 methods, both tolerances' figures keep legend, title and
+    /// caption off the chart and on the canvas; the methods that read no
+    /// positions are reference lines; each figure links its provenance.
+    #[test]
+    fn every_sweep_figure_of_a_fixture_report_passes_the_layout_check() {
+        use super::super::fixtures::{report_at_level, REPORT_METHODS};
+        use spl_eval::plot;
+        if plot::find_font(None).is_err() {
+            eprintln!("no font on this machine: drawing not tested");
+            return;
+        }
+        let sw = super::super::fixtures::sweep(&[]);
+        let labels: Vec<String> = REPORT_METHODS.iter().map(|s| s.to_string()).collect();
+        let reports: Vec<(f64, Option<Report>)> = [0, 1, 2, 5, 10, 20]
+            .into_iter()
+            .map(|l| (l as f64, Some(report_at_level(&REPORT_METHODS, l))))
+            .collect();
+        let tmp = tempfile::tempdir().unwrap();
+        let (mut o, mut failed) = (String::new(), Vec::new());
+        for &t in &TOLERANCES {
+            figure(&mut o, &sw, &reports, &labels, t, tmp.path(), &mut failed);
+        }
+        assert!(failed.is_empty(), "{failed:?}");
+        let dir = tmp.path().join("figures/sweeps");
+        for &t in &TOLERANCES {
+            let stem = format!("{}-{}-tol{t}", sw.id, sw.kind.key);
+            let side = format!("figures/sweeps/{stem}.provenance.txt");
+            assert!(o.contains(&format!("[{side}]({side})")), "{o}");
+            assert!(tmp.path().join(&side).is_file());
+            let title = format!("{}: AUC at ±{t} frames", sw.title);
+            let f = Figure {
+                chart: Chart::Level {
+                    x_column: sw.kind.key,
+                    title: &title,
+                    x_label: &sw.kind.x_label,
+                },
+                csv: dir.join(format!("{stem}.csv")),
+                points: String::new(),
+                caption: vec![format!("levels: {}", sw.kind.describe())],
+                out: dir.clone(),
+                stem: &stem,
+            };
+            let chart = draw::chart(&f).unwrap();
+            let (_, drawn) = plot::render_drawn(&chart, &dir.join(&stem)).unwrap();
+            for d in &drawn {
+                d.check().unwrap_or_else(|e| panic!("{stem}: {e}"));
+            }
+            let plot::Figure::Line(c) = &chart else {
+                panic!("{stem}: not a line chart")
+            };
+            assert_eq!(c.series.len(), 18);
+            for s in &c.series {
+                let learned = s.method.starts_with("SPL")
+                    || s.method.starts_with("BL")
+                    || s.method == "Fusion";
+                assert_eq!(s.reference, !learned, "{stem}: {}", s.method);
+            }
+        }
     }
 
     #[test]
