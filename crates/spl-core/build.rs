@@ -48,15 +48,20 @@ fn watch_head(git: &Path) {
     let common = std::fs::read_to_string(git.join("commondir"))
         .map(|c| git.join(c.trim()))
         .unwrap_or_else(|_| git.to_path_buf());
-    println!(
-        "cargo:rerun-if-changed={}",
-        common.join("packed-refs").display()
-    );
+    // Only files that exist: cargo takes a missing one as always changed, which
+    // rebuilt this crate and every crate above it on each build of a repository
+    // without packed refs.
+    let watch = |p: PathBuf| {
+        if p.exists() {
+            println!("cargo:rerun-if-changed={}", p.display());
+        }
+    };
+    watch(common.join("packed-refs"));
     if let Some(r) = std::fs::read_to_string(&head)
         .ok()
         .and_then(|h| h.trim().strip_prefix("ref:").map(|r| r.trim().to_string()))
     {
-        println!("cargo:rerun-if-changed={}", common.join(r).display());
+        watch(common.join(r));
     }
 }
 

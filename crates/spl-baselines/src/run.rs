@@ -130,7 +130,7 @@ enum Validated {
     Ism(Ism),
     Mcn(Mcn),
     Vpr(Vpr),
-    Fusion(Box<Fusion>, Option<(PathBuf, PathBuf)>),
+    Fusion(Box<Fusion>),
 }
 
 impl Validated {
@@ -145,7 +145,7 @@ impl Validated {
             Validated::Ism(m) => m,
             Validated::Mcn(m) => m,
             Validated::Vpr(m) => m,
-            Validated::Fusion(m, _) => m.as_ref(),
+            Validated::Fusion(m) => m.as_ref(),
         }
     }
 }
@@ -174,9 +174,7 @@ impl MethodSpec {
             // A lazy search like OPR's (hashing when lost); no progress.
             MethodSpec::Vpr(p) => Validated::Vpr(p.check()?),
             // A filter over the frames; about 1 ms a frame, no progress.
-            MethodSpec::Fusion { params, positions } => {
-                Validated::Fusion(Box::new(params.check()?), positions.clone())
-            }
+            MethodSpec::Fusion { params, .. } => Validated::Fusion(Box::new(params.check()?)),
         })
     }
 }
@@ -262,10 +260,19 @@ fn load_traversal(path: &Path, pixel: &crate::PixelFrontEnd) -> Result<Loaded> {
     }
 }
 
-/// The fusion filter with both traversals' positions, when it reads them:
-/// one positions row per frame, taken for each descriptor row's frame.
-fn attach_positions(m: &Validated, r: &Loaded, q: &Loaded) -> spl_core::Result<Option<Fusion>> {
-    let Validated::Fusion(f, Some((rp, qp))) = m else {
+/// Both traversals' positions rows for the fusion filter, when it reads them
+/// from files: one positions row per frame, taken for each descriptor row's
+/// frame.
+fn read_positions(
+    m: &MethodSpec,
+    r: &Loaded,
+    q: &Loaded,
+) -> spl_core::Result<Option<(Array2<f64>, Array2<f64>)>> {
+    let MethodSpec::Fusion {
+        positions: Some((rp, qp)),
+        ..
+    } = m
+    else {
         return Ok(None);
     };
     let rows = |path: &Path, side: &Loaded| -> spl_core::Result<Array2<f64>> {
@@ -287,7 +294,81 @@ fn attach_positions(m: &Validated, r: &Loaded, q: &Loaded) -> spl_core::Result<O
         }
         Ok(all.select(ndarray::Axis(0), &frames))
     };
-    Ok(Some(f.clone().with_positions(rows(rp, r)?, rows(qp, q)?)?))
+    Ok(Some((rows(rp, r)?, rows(qp, q)?)))
+}
+
+/// What one match on arrays gives: the output and what `run.json` records
+/// of the method.
+#[derive(Debug, Clone)]
+pub struct Matched {
+    pub output: MatchOutput,
+    /// The method's name ([`Matcher::name`]), e.g. `seqslam`, `fusion-positions-only`.
+    pub method: String,
+    /// The validated parameters ([`Matcher::params`]).
+    pub params: serde_json::Value,
+    /// The fusion filter's vision calibration, as `run.json` records it.
+    pub calibration: Option<serde_json::Value>,
+    /// What the caller should be told about the inputs (the fusion filter's).
+    pub warnings: Vec<String>,
+    /// What `matches.csv`'s confidence means for this method.
+    pub confidence: &'static str,
+    /// Seconds spent matching.
+    pub seconds: f64,
+}
+
+impl Matched {
+    fn of(m: &Validated, output: MatchOutput, seconds: f64) -> Self {
+        let (calibration, warnings) = match m {
+            Validated::Fusion(f) => (f.calibration(), f.warnings()),
+            _ => (None, Vec::new()),
+        };
+        Matched {
+            output,
+            method: m.matcher().name(),
+            params: m.matcher().params(),
+            calibration: calibration.map(|c| {
+                json!({"calibrated_on_reference": c.calibrated, "used": c.used, "warning": c.warning()})
+            }),
+            warnings,
+            confidence: confidence_meaning(m),
+            seconds,
+        }
+    }
+}
+
+/// Matches two traversals held in memory (`[frames × dim]` each, descriptors
+/// or the pixel front-end's rows) with `method`, as `spl-match` does after
+/// loading its inputs; `positions` are the fusion filter's (reference, query)
+/// rows, one per traversal row (the `positions` paths of a
+/// [`MethodSpec::Fusion`] are not read here). The Python package calls this.
+pub fn match_traversals(
+    method: &MethodSpec,
+    reference: ndarray::ArrayView2<f32>,
+    query: ndarray::ArrayView2<f32>,
+    positions: Option<(Array2<f64>, Array2<f64>)>,
+    progress: Option<Progress>,
+) -> Result<Matched> {
+    let mut m = method.check(progress)?;
+    if let (Validated::Fusion(f), Some((rp, qp))) = (&m, positions) {
+        m = Validated::Fusion(Box::new(f.as_ref().clone().with_positions(rp, qp)?));
+    }
+    let t = Instant::now();
+    let out = m.matcher().match_traversals(reference, query)?;
+    Ok(Matched::of(&m, out, t.elapsed().as_secs_f64()))
+}
+
+/// Matches on a precomputed `[reference × query]` matrix of `kind`, as
+/// `spl-match --matrix` does after reading it (the methods that need
+/// descriptors are refused, naming themselves).
+pub fn match_matrix(
+    method: &MethodSpec,
+    matrix: &Array2<f32>,
+    kind: MatrixKind,
+) -> Result<Matched> {
+    let m = method.check(None)?;
+    let t = Instant::now();
+    let out = run_on_matrix(&m, matrix, kind)?;
+    Ok(Matched::of(&m, out, t.elapsed().as_secs_f64()))
 }
 
 /// Claims the output folder and opens its staging folder; existing outputs
@@ -317,7 +398,7 @@ fn check_matrix_input(m: &Validated, kind: MatrixKind) -> spl_core::Result<()> {
             "vpr",
             "VPR relocalises by hashing the binarised descriptors; it cannot run on a precomputed matrix",
         )),
-        (Validated::Fusion(..), _) => Err(crate::validate::param(
+        (Validated::Fusion(_), _) => Err(crate::validate::param(
             "method",
             "fusion",
             "the fusion filter calibrates its vision on the reference descriptors; it cannot run on a precomputed matrix",
@@ -379,7 +460,7 @@ fn run_on_matrix(
             MatrixKind::Similarity => i.match_similarity(d.view()),
             MatrixKind::Difference => i.match_cost(d.view()),
         },
-        Validated::Delta(_) | Validated::Mcn(_) | Validated::Vpr(_) | Validated::Fusion(..) => {
+        Validated::Delta(_) | Validated::Mcn(_) | Validated::Vpr(_) | Validated::Fusion(_) => {
             unreachable!("rejected by check_matrix_input")
         }
     }
@@ -388,27 +469,29 @@ fn run_on_matrix(
 /// Validates, loads, matches and writes. See the module docs.
 pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     let t0 = Instant::now();
-    let mut method = cfg.method.check(cfg.progress.clone())?;
+    // Every parameter is checked before anything is read or claimed.
+    let method = cfg.method.check(None)?;
     let pixel = cfg.pixel.check()?;
     if let MatchInputs::Matrix { kind, .. } = &cfg.inputs {
         check_matrix_input(&method, *kind)?;
     }
     let mut outputs = begin_outputs(&cfg.out, cfg.force)?;
 
-    let (output, inputs_record, frames, load_s) = match &cfg.inputs {
+    let (matched, inputs_record, frames, load_s) = match &cfg.inputs {
         MatchInputs::Traversals { reference, query } => {
             let r = load_traversal(reference, &pixel)?;
             let q = load_traversal(query, &pixel)?;
-            if let Some(f) = attach_positions(&method, &r, &q)? {
-                method = Validated::Fusion(Box::new(f), None);
-            }
+            let positions = read_positions(&cfg.method, &r, &q)?;
             let load_s = t0.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let out = method
-                .matcher()
-                .match_traversals(r.data.view(), q.data.view())?;
+            let matched = match_traversals(
+                &cfg.method,
+                r.data.view(),
+                q.data.view(),
+                positions,
+                cfg.progress.clone(),
+            )?;
             (
-                (out, t.elapsed().as_secs_f64()),
+                matched,
                 json!({"reference": r.record, "query": q.record}),
                 RunFrames {
                     reference: r.frames,
@@ -420,10 +503,9 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
         MatchInputs::Matrix { path, kind } => {
             let d = spl_core::npy::read_f32_2d(path)?;
             let load_s = t0.elapsed().as_secs_f64();
-            let t = Instant::now();
-            let out = run_on_matrix(&method, &d, *kind)?;
+            let matched = match_matrix(&cfg.method, &d, *kind)?;
             (
-                (out, t.elapsed().as_secs_f64()),
+                matched,
                 json!({"matrix": {"path": path, "kind": kind, "shape": d.shape(),
                                   "sha256": spl_core::sha256_file(path)?}}),
                 RunFrames::default(),
@@ -431,15 +513,10 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
             )
         }
     };
-    let (output, match_s) = output;
-    let matcher = method.matcher();
-    let (calibration, warnings) = match &method {
-        Validated::Fusion(f, _) => (f.calibration(), f.warnings()),
-        _ => (None, Vec::new()),
-    };
-    for w in &warnings {
+    for w in &matched.warnings {
         eprintln!("spl-match: warning: {w}");
     }
+    let output = &matched.output;
 
     let t = Instant::now();
     write_scores(&outputs.path("scores.npy"), &output.scores.scores)?;
@@ -449,33 +526,31 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     let write_s = t.elapsed().as_secs_f64();
 
     let (n_ref, n_q) = output.scores.scores.dim();
-    let matched = output.matches.best.iter().filter(|m| m.is_some()).count();
+    let matched_queries = output.matches.best.iter().filter(|m| m.is_some()).count();
     let uses_pixels = matches!(&cfg.inputs, MatchInputs::Traversals { reference, query }
         if reference.is_dir() || query.is_dir());
     let mut sidecar = json!({
-        "method": matcher.name(),
-        "params": matcher.params(),
+        "method": matched.method,
+        "params": matched.params,
         "pixel_front_end": if uses_pixels { serde_json::to_value(pixel.params()).ok() } else { None },
         "inputs": inputs_record,
         // Original frame of each reference row / query column (null: rows are frames).
         "frames": frames,
         "outputs": {
             "scores.npy": {"shape": [n_ref, n_q], "meaning": "[reference × query], higher = better, NaN = query not scored"},
-            "matches.csv": {"queries": n_q, "matched": matched, "score": confidence_meaning(&method)},
+            "matches.csv": {"queries": n_q, "matched": matched_queries, "score": matched.confidence},
         },
-        "timings_s": {"load": load_s, "match": match_s, "write": write_s},
-        "vision_calibration": calibration.map(|c| json!({
-            "calibrated_on_reference": c.calibrated, "used": c.used, "warning": c.warning(),
-        })),
-        "warnings": warnings,
+        "timings_s": {"load": load_s, "match": matched.seconds, "write": write_s},
+        "vision_calibration": matched.calibration,
+        "warnings": matched.warnings,
         "threads": rayon::current_num_threads(),
         "command": cfg.command,
         "spl_baselines_version": env!("CARGO_PKG_VERSION"),
     });
     if let Some(r) = &cfg.record {
         let mut r = r.clone();
-        r.resolve("method", matcher.name());
-        r.resolve("params", matcher.params());
+        r.resolve("method", &matched.method);
+        r.resolve("params", &matched.params);
         r.resolve("threads", rayon::current_num_threads());
         r.insert_into(&mut sidecar);
     }
@@ -484,11 +559,11 @@ pub fn run(cfg: &RunConfig) -> Result<RunSummary> {
     // The three files, complete, replace the folder's old run in one step.
     outputs.commit()?;
     Ok(RunSummary {
-        method: matcher.name(),
+        method: matched.method,
         n_reference: n_ref,
         n_query: n_q,
-        matched,
-        match_seconds: match_s,
+        matched: matched_queries,
+        match_seconds: matched.seconds,
         out: cfg.out.clone(),
         frames,
         run_id,
@@ -542,7 +617,7 @@ fn confidence_meaning(m: &Validated) -> &'static str {
         Validated::Mcn(_) => {
             "Jaccard index of the winner cells of the query and its best reference (0…1)"
         }
-        Validated::Fusion(..) => {
+        Validated::Fusion(_) => {
             "posterior probability within ±confidence_radius places of the best match (0…1)"
         }
         _ => "the best score of the query's column",

@@ -50,6 +50,10 @@ pub enum Error {
         line: usize,
         reason: String,
     },
+    /// An input that cannot be used, with the whole message (which names the
+    /// option or file).
+    #[error("{0}")]
+    Input(String),
     /// A failure while drawing a figure.
     #[error("figure {path}: {reason}")]
     Plot {

@@ -3,7 +3,6 @@
 
 use crate::args::EvaluateArgs;
 use crate::methods::{self, Loaded};
-use crate::truth::{self, Rows};
 use anyhow::{bail, Context, Result};
 use spl_core::record::RunRecord;
 use spl_eval::{
@@ -54,12 +53,8 @@ pub(crate) fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
     let frames = spl_eval::common_frames(&methods)?;
     let mut notes = a.experiment.notes.clone();
     notes.extend(folder_notes);
-    let rows = Rows {
-        methods: &methods,
-        frames: &frames,
-        n_reference: a.truth.n_reference,
-    };
-    let gt = truth::build(&choice, &rows, &mut inputs, &mut notes)?;
+    let rows = spl_eval::truth::Rows::of(&methods, &frames, a.truth.n_reference);
+    let gt = spl_eval::truth::build(&choice, &rows, &mut inputs, &mut notes)?;
     let selection = selection(a, &gt, &mut inputs)?;
     let mut settings = EvalSettings::paper(&gt);
     settings.convention = a.convention();

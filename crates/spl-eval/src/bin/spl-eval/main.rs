@@ -8,7 +8,6 @@ mod evaluate;
 mod methods;
 mod points;
 mod tables;
-mod truth;
 
 use args::{EvaluateArgs, PointsArgs, SweepArgs, TablesArgs};
 use clap::{Parser, Subcommand};

@@ -3,7 +3,8 @@
 //! `spl` driver (to write those flags) share.
 //!
 //! A [`GroundTruthChoice`] names files and numbers only; the binary reads
-//! the files and builds the [`crate::GroundTruth`] of the methods' rows.
+//! the files and builds the [`crate::GroundTruth`] of the methods' rows
+//! ([`super::build`]).
 
 use crate::ground_truth::{Coordinates, Tolerance};
 use serde::{Deserialize, Serialize};
