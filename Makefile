@@ -3,6 +3,7 @@
 #   make test        set everything up (libtorch, Python helpers, weights, data) and run the tests
 #   make reproduce   set everything up and run the paper's experiments on the embedded default
 #   make bench       the side-by-side benchmarks (BENCHMARKS.md)
+#   make python      build the Python package `spl` (a wheel) and install it into a new virtualenv
 #   make fuzz        every reader of outside files under cargo-fuzz, FUZZ_SECONDS (600) each
 #
 # Every target installs what it needs itself. A LIBTORCH you set (for example a CUDA build of
@@ -21,6 +22,9 @@ export SPL_DATA_MIRROR
 VENV := $(ROOT)/.venv
 PY := $(VENV)/bin/python
 export SPL_PYTHON := $(PY)
+# The Python package's native module (crates/spl-py) leaves Python's symbols to the interpreter
+# that loads it, in every cargo build as in maturin's: no libpython is linked.
+export PYO3_BUILD_EXTENSION_MODULE := 1
 CARGO ?= cargo
 PROFILE := release
 BIN := $(ROOT)/target/$(PROFILE)
@@ -47,7 +51,7 @@ HED_TRUNK := models/built/hed-bsds500-vgg16-trunk.safetensors
 HED_WEIGHTS_NAME := offline-hed-vgg16-netvlad8-gp-dayright
 HED_WEIGHTS := models/built/$(HED_WEIGHTS_NAME).json
 
-.PHONY: all setup libtorch venv build weights weights-hed weights-paper data test reproduce bench fuzz fmt lint clean help
+.PHONY: all setup libtorch venv build weights weights-hed weights-paper data test reproduce bench fuzz fmt lint clean help python test-python
 
 all: build
 
@@ -141,12 +145,34 @@ data:
 data-%:
 	scripts/fetch-data.sh $*
 
+# --- the Python package ----------------------------------------------------------------------
+# `spl` for Python (crates/spl-py: PyO3, an abi3 wheel for CPython >= 3.9, no libtorch): maturin
+# builds the wheel into target/wheels, and a new virtualenv (.cache/python/env) gets it with numpy
+# (its one dependency) and, for the tests and the README's example, pytest and matplotlib.
+MATURIN_VERSION := 1.16.0
+PY_BUILD := $(ROOT)/.cache/python/build
+PY_ENV := $(ROOT)/.cache/python/env
+WHEELS := $(ROOT)/target/wheels
+python:
+	@test -x $(PY_BUILD)/bin/python || python3 -m venv $(PY_BUILD)
+	@$(PY_BUILD)/bin/pip install --quiet --disable-pip-version-check maturin==$(MATURIN_VERSION)
+	@rm -f $(WHEELS)/spl-*.whl
+	$(PY_BUILD)/bin/maturin build --release --strip --quiet -m crates/spl-py/Cargo.toml -o $(WHEELS)
+	@rm -rf $(PY_ENV) && python3 -m venv $(PY_ENV)
+	$(PY_ENV)/bin/pip install --quiet --disable-pip-version-check $(WHEELS)/spl-*.whl pytest matplotlib
+	@$(PY_ENV)/bin/python -c "import spl; print('spl', spl.__version__, 'for Python: $(PY_ENV)/bin/python; wheel:', '$$(ls $(WHEELS)/spl-*.whl)')"
+
+# The pytest suite checks every function against the CLI's binaries on the same inputs.
+test-python: python build
+	SPL_BIN=$(BIN) $(PY_ENV)/bin/python -m pytest -q crates/spl-py/tests
+
 # --- the two commands ------------------------------------------------------------------------
 # lint first: a tree that is not formatted, has a clippy warning, a file over 900 lines, a function
 # over 150 or an import cycle between the files of a crate fails before any test runs.
 test: setup lint build weights data-gardens_point data-nordland_64x32 data-nordland_gps
 	$(CARGO) test --$(PROFILE) --workspace --no-fail-fast
 	bash scripts/gpu-check.sh --cpu-only
+	$(MAKE) --no-print-directory test-python
 
 reproduce: setup build weights data-gardens_point data-nordland_64x32 data-nordland_gps
 	$(BIN)/spl reproduce --out results --gp-epochs 50
