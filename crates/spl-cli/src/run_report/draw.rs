@@ -29,6 +29,9 @@ pub(super) enum Chart<'a> {
         x_column: &'a str,
         title: &'a str,
         x_label: &'a str,
+        /// The methods the perturbation leaves alone by construction:
+        /// drawn as reference lines.
+        references: &'a [String],
     },
 }
 
@@ -75,9 +78,12 @@ pub(super) fn chart(f: &Figure) -> Result<plot::Figure> {
     Ok(match &f.chart {
         Chart::Tw => plot::auc_vs_tw_chart(&points, text),
         Chart::Latency => plot::auc_vs_latency_chart(&points, text)?,
-        Chart::Level { title, x_label, .. } => {
-            plot::auc_vs_level_chart(&points, title, x_label, text)
-        }
+        Chart::Level {
+            title,
+            x_label,
+            references,
+            ..
+        } => plot::auc_vs_level_chart(&points, title, x_label, text, references),
     }
     .into())
 }

@@ -281,6 +281,32 @@ fn verdict(
     None
 }
 
+/// The methods a sweep leaves alone by construction, drawn as reference
+/// lines: under a perturbation that keeps the query's descriptors (noise,
+/// drift), those whose AUC at ±`t` frames is the same at every level (the
+/// ones that read no positions); none when the query is resampled.
+fn references(
+    sw: &Sweep,
+    reports: &[(f64, Option<Report>)],
+    labels: &[String],
+    t: usize,
+) -> Vec<String> {
+    if sw.kind.resamples() {
+        return Vec::new();
+    }
+    labels
+        .iter()
+        .filter(|l| {
+            let v: Vec<f64> = reports
+                .iter()
+                .filter_map(|(_, r)| r.as_ref().and_then(|r| auc_at(r, l, t)))
+                .collect();
+            v.len() > 1 && v.iter().all(|x| *x == v[0])
+        })
+        .cloned()
+        .collect()
+}
+
 /// The sweep's figure at ±`t` frames and the links to its points and its
 /// provenance. A method the perturbation leaves alone (the same AUC at
 /// every level) is drawn as a thin dashed reference line.
@@ -304,11 +330,13 @@ fn figure(
     }
     let fig_dir = run_dir.join("figures").join("sweeps");
     let title = format!("{}: AUC at ±{t} frames", sw.title);
+    let references = references(sw, reports, labels, t);
     let f = Figure {
         chart: Chart::Level {
             x_column: sw.kind.key,
             title: &title,
             x_label: &sw.kind.x_label,
+            references: &references,
         },
         csv: fig_dir.join(format!("{stem}.csv")),
         points: csv,
@@ -514,11 +542,13 @@ mod tests {
             assert!(o.contains(&format!("[{side}]({side})")), "{o}");
             assert!(tmp.path().join(&side).is_file());
             let title = format!("{}: AUC at ±{t} frames", sw.title);
+            let refs = references(&sw, &reports, &labels, t);
             let f = Figure {
                 chart: Chart::Level {
                     x_column: sw.kind.key,
                     title: &title,
                     x_label: &sw.kind.x_label,
+                    references: &refs,
                 },
                 csv: dir.join(format!("{stem}.csv")),
                 points: String::new(),
@@ -542,6 +572,18 @@ mod tests {
                 assert_eq!(s.reference, !learned, "{stem}: {}", s.method);
             }
         }
+        // A resampled query runs every method again: no reference lines.
+        let mut speed = sw.clone();
+        speed.kind = crate::sweep::kinds(
+            crate::tools::NoiseUnit::Steps,
+            vec![0.0],
+            vec![0.0],
+            vec![1.0],
+        )
+        .into_iter()
+        .find(|k| k.resamples())
+        .unwrap();
+        assert!(references(&speed, &reports, &labels, 2).is_empty());
     }
 
     #[test]

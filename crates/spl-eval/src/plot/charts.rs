@@ -185,7 +185,7 @@ fn pr(report: &Report, what: &str, series: Vec<Series>, size: FigureSize) -> Lin
         legend,
         series,
     }
-    .marked(false)
+    .marked(&[])
 }
 
 /// PR curves of every method at the ground truth's tolerance (both
@@ -267,7 +267,7 @@ pub fn auc_vs_tolerance_chart(report: &Report) -> LineChart {
             })
             .collect(),
     }
-    .marked(false)
+    .marked(&[])
 }
 
 /// The tolerances of the summary dot plot: ±2 and ±10 in the ground
@@ -382,20 +382,33 @@ pub fn auc_vs_tw_chart(points: &[Point], text: Captions) -> LineChart {
         "TW (frames)",
         text,
     )
-    .marked(false)
+    .marked(&[])
 }
 
 /// AUC against the level of a query perturbation (position noise, drift,
-/// speed ratio) from `(method, level, AUC)` points. A method whose AUC is
-/// the same at every level (one that reads no positions, under noise or
-/// drift) is drawn as a thin dashed reference line.
+/// speed ratio) from `(method, level, AUC)` points. The methods of
+/// `references` (those the perturbation leaves alone by construction, as
+/// position noise and drift leave the methods that read no positions) are
+/// drawn as thin dashed reference lines.
 pub fn auc_vs_level_chart(
     points: &[Point],
     title: &str,
     x_label: &str,
     text: Captions,
+    references: &[String],
 ) -> LineChart {
-    points_chart(points, title, x_label, text).marked(true)
+    points_chart(points, title, x_label, text).marked(references)
+}
+
+/// The methods whose AUC is the same at every level (and that have at
+/// least two): under a perturbation that leaves the descriptors alone,
+/// those that read no positions.
+pub fn constant_methods(points: &[Point]) -> Vec<String> {
+    point_series(points)
+        .into_iter()
+        .filter(Series::is_constant)
+        .map(|s| s.method)
+        .collect()
 }
 
 /// AUC against deployment latency on a log axis (the paper's Fig. 1).
@@ -417,5 +430,5 @@ pub fn auc_vs_latency_chart(points: &[Point], text: Captions) -> Result<LineChar
     );
     c.x_range = x_extent(points, true);
     c.log_x = true;
-    Ok(c.marked(false))
+    Ok(c.marked(&[]))
 }

@@ -434,8 +434,8 @@ fn place_column(entries: &[LegendEntry], r: Rect, pad: i32, row_h: i32) -> Vec<L
         .collect()
 }
 
-/// The legend in columns under the chart area `area`: a heading starts a
-/// new row.
+/// The legend in columns under the chart area `area`: a heading has a
+/// row of its own.
 fn place_below(
     entries: &[LegendEntry],
     area: Rect,
@@ -449,15 +449,16 @@ fn place_below(
     // Rows and columns of each entry.
     let mut cells = Vec::new();
     let (mut row, mut col) = (0i32, 0i32);
-    for e in entries {
+    for (i, e) in entries.iter().enumerate() {
         if (e.is_heading() && col > 0) || col >= cols {
             row += 1;
             col = 0;
         }
         cells.push((row, col));
         col += 1;
-        if e.is_heading() {
-            // A heading takes its row's first cell; its entries follow it.
+        // A heading has its row to itself; its entries start the next.
+        if e.is_heading() && i + 1 < entries.len() {
+            col = cols;
         }
     }
     let rows = row + 1;

@@ -58,7 +58,7 @@ impl Series {
     pub fn legend_text(&self) -> String {
         let mut t = self.name.clone();
         if self.reference {
-            t.push_str(" (constant)");
+            t.push_str(" (unchanged)");
         }
         if let Some(s) = &self.same_as {
             t.push_str(&format!(" (≡ {s})"));
@@ -92,12 +92,12 @@ pub struct LineChart {
 }
 
 impl LineChart {
-    /// Marks the series that coincide with an earlier one, and, with
-    /// `constant_references`, those whose y never changes as reference
-    /// lines.
-    pub fn marked(mut self, constant_references: bool) -> Self {
+    /// Marks the series that coincide with an earlier one, and those of
+    /// `references` (methods a sweep leaves alone by construction) as
+    /// reference lines.
+    pub fn marked(mut self, references: &[String]) -> Self {
         for i in 0..self.series.len() {
-            if constant_references && self.series[i].is_constant() {
+            if references.contains(&self.series[i].method) {
                 self.series[i].reference = true;
             }
             let same = (0..i)

@@ -104,8 +104,8 @@ mod tests;
 
 pub use charts::{
     auc_summary_chart, auc_vs_latency_chart, auc_vs_level_chart, auc_vs_tolerance_chart,
-    auc_vs_tw_chart, caption, points_caption, pr_chart, pr_group_charts, provenance, short_caption,
-    Captions,
+    auc_vs_tw_chart, caption, constant_methods, points_caption, pr_chart, pr_group_charts,
+    provenance, short_caption, Captions,
 };
 pub use dots::{DotChart, DotRow};
 pub use layout::{Drawn, LegendAt};
@@ -191,13 +191,17 @@ pub(crate) fn encode_png(buf: Vec<u8>, (w, h): (u32, u32), path: &Path) -> Resul
         path: path.into(),
         reason: "buffer size does not match the figure size".into(),
     })?;
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)
-        .map_err(|e| Error::Image {
-            path: path.into(),
-            source: e,
-        })?;
-    Ok(out.into_inner())
+    let mut out = Vec::new();
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        &mut out,
+        image::codecs::png::CompressionType::Default,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    img.write_with_encoder(enc).map_err(|e| Error::Image {
+        path: path.into(),
+        source: e,
+    })?;
+    Ok(out)
 }
 
 /// CRC-32 (ISO 3309, as PNG chunks use).

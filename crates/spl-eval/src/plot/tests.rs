@@ -113,11 +113,13 @@ fn every_figure() -> Vec<(String, Figure)> {
         v.push((format!("pr-{}", g.key()), c.into()));
     }
     for aug in [false, true] {
+        let points = sweep_points(aug);
         let c = auc_vs_level_chart(
-            &sweep_points(aug),
+            &points,
             "Gardens Point D-L→N-R: AUC at ±10 frames",
             "query position noise σ (mean inter-frame steps)",
             text(),
+            &constant_methods(&points),
         );
         v.push((format!("sweep-aug{aug}"), c.into()));
     }
@@ -127,7 +129,7 @@ fn every_figure() -> Vec<(String, Figure)> {
         .collect();
     v.push((
         "sweep-few".into(),
-        auc_vs_level_chart(&few, "AUC against speed", "speed ratio", text()).into(),
+        auc_vs_level_chart(&few, "AUC against speed", "speed ratio", text(), &[]).into(),
     ));
     let tw: Vec<Point> = [4.0, 10.0, 20.0]
         .iter()
@@ -221,7 +223,7 @@ fn a_legend_too_long_for_its_figure_fails_the_check() {
             })
         })
         .collect();
-    let fig: Figure = auc_vs_level_chart(&points, "too many", "level", text()).into();
+    let fig: Figure = auc_vs_level_chart(&points, "too many", "level", text(), &[]).into();
     let (_, drawn) = render_drawn(&fig, std::path::Path::new("too-many")).unwrap();
     assert!(drawn[0].check().is_err(), "{:?}", drawn[0].legend);
 }
@@ -295,7 +297,9 @@ fn coinciding_curves_and_constant_lines_are_marked() {
     assert!(pr.series[1].legend_text().ends_with("(≡ SPL)"));
     let groups: Vec<Group> = pr_group_charts(&r).into_iter().map(|g| g.0).collect();
     assert_eq!(groups, Group::ALL);
-    let sw = auc_vs_level_chart(&sweep_points(false), "t", "x", text());
+    let points = sweep_points(false);
+    let refs = constant_methods(&points);
+    let sw = auc_vs_level_chart(&points, "t", "x", text(), &refs);
     for s in &sw.series {
         assert_eq!(s.reference, s.group == Group::Classical, "{}", s.method);
     }

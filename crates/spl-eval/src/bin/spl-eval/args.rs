@@ -26,6 +26,11 @@ pub(crate) struct SweepArgs {
     /// A caption line under the figure (data, weights, settings). Repeatable.
     #[arg(long = "caption")]
     pub(crate) captions: Vec<String>,
+    /// A method the perturbation leaves alone by construction (one that
+    /// reads no positions, under position noise or drift): drawn as a thin
+    /// dashed reference line. Repeatable.
+    #[arg(long = "reference", value_name = "METHOD")]
+    pub(crate) references: Vec<String>,
     #[command(flatten)]
     pub(crate) common: CommonArgs,
 }

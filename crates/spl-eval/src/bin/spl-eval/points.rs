@@ -47,6 +47,6 @@ pub(crate) fn sweep_cmd(a: &SweepArgs) -> Result<()> {
     let (points, caption) = points_and_caption(&a.points, &a.x_column, &a.captions)?;
     plot::load_font(a.common.font.as_deref())?;
     let x_label = a.x_label.clone().unwrap_or_else(|| a.x_column.clone());
-    let chart = plot::auc_vs_level_chart(&points, &a.title, &x_label, caption);
+    let chart = plot::auc_vs_level_chart(&points, &a.title, &x_label, caption, &a.references);
     write_chart(&a.common, &a.stem, chart)
 }
