@@ -298,7 +298,9 @@ pub fn extract_with(
         .map(|(bi, c)| (first + bi * opts.batch_size, c))
         .collect();
     let work = run_batches(front, &batches, images.len(), &pdir, opts, device, progress)?;
-    let (rows, all) = assemble(&pdir, batches.len(), front.known_dim(), images.len())?;
+    let (n, dim) = (images.len(), front.known_dim());
+    // A shard whose images were all skipped writes no rows: others have some.
+    let (rows, all) = assemble(&pdir, batches.len(), dim, n, shard.is_some())?;
     let total = t0.elapsed().as_secs_f64();
     let sidecar = Sidecar {
         format: spl_core::frames::SIDECAR_FORMAT,
@@ -559,12 +561,13 @@ struct Rows {
 /// The `n_batches` finished batches of `pdir` put together in order, their
 /// records checked against their descriptors (all of one width, `dim` when
 /// known) and the frames against the `n_images` images; refused when every
-/// image was skipped.
+/// image was skipped, unless `empty_ok`.
 fn assemble(
     pdir: &Path,
     n_batches: usize,
     dim: Option<i64>,
     n_images: usize,
+    empty_ok: bool,
 ) -> Result<(Rows, ndarray::Array2<f32>)> {
     let mut rows = Rows {
         names: Vec::new(),
@@ -624,7 +627,7 @@ fn assemble(
     } else {
         ndarray::concatenate(ndarray::Axis(0), &views).expect("same width")
     };
-    if all.nrows() == 0 {
+    if all.nrows() == 0 && !empty_ok {
         return Err(Error::Param {
             name: "images".into(),
             value: n_images.to_string(),

@@ -157,6 +157,35 @@ fn merged_shards_are_the_unsharded_extraction_byte_for_byte() {
     );
 }
 
+/// A shard whose every image is unreadable writes no rows under
+/// --skip-bad (an unsharded run of them alone would be refused); the
+/// merge still gives the unsharded rows.
+#[test]
+fn a_shard_of_unreadable_images_only_merges_as_skipped_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let (list, paths) = images(dir.path());
+    // Four shards of four batches: shard 1/4 is [f2, f3].
+    for p in &paths[2..4] {
+        std::fs::write(p, b"not a png").unwrap();
+    }
+    let whole = dir.path().join("whole.npy");
+    ok(extract(&list, &whole, &["--skip-bad"]));
+    let parts = shards(&list, dir.path(), "s", 4, &["--skip-bad"]);
+    let empty = sidecar(&parts[1]);
+    assert_eq!(empty["rows"], 0);
+    assert_eq!(empty["skipped"].as_array().unwrap().len(), 2);
+    assert_eq!(spl_core::npy::read_f32_2d(&parts[1]).unwrap().nrows(), 0);
+    let merged = dir.path().join("merged.npy");
+    let m = spl_data::shards::merge(&parts, &merged, false, None).unwrap();
+    assert_eq!((m.rows, m.dim, m.skipped), (5, 16, 2));
+    assert_eq!(
+        std::fs::read(&merged).unwrap(),
+        std::fs::read(&whole).unwrap()
+    );
+    assert_eq!(sidecar(&merged)["frames"], sidecar(&whole)["frames"]);
+    assert_eq!(sidecar(&merged)["dim"], 16);
+}
+
 #[test]
 fn an_interrupted_shard_resumes_on_its_own() {
     let dir = tempfile::tempdir().unwrap();

@@ -97,7 +97,8 @@ struct Args {
     /// whole list (sidecar `frames`); the sidecar's `shard` records I, N, the slice's first and
     /// last frame, the list's length and its sha256 (of the names relative to the --images
     /// folder or the --list's folder), which `spl-data merge` checks. Each shard resumes on its
-    /// own (OUT.partial/).
+    /// own (OUT.partial/). With --skip-bad, a shard whose every image is unreadable writes no
+    /// rows (the merge counts its frames as skipped).
     #[arg(long, value_name = "I/N", value_parser = spl_encoder::shard::parse_shard)]
     shard: Option<Shard>,
     /// Overwrite existing outputs, and discard a partial run made with other settings.
