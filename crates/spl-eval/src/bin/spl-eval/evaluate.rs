@@ -36,9 +36,9 @@ const EVALUATE_OUTPUTS: [&str; 19] = [
     "strip.svg",
 ];
 
-/// The provenance of the evaluation's PR, tolerance and summary figures
-/// (their inputs with SHA-256, the tool), beside them: the images carry a
-/// one-line caption.
+/// The provenance of the evaluation's figures (PR, tolerance, summary,
+/// strip: their inputs with SHA-256, the tool), beside them: the images
+/// carry a one-line caption.
 const FIGURES_PROVENANCE: &str = "figures.provenance.txt";
 
 pub(crate) fn evaluate(a: &EvaluateArgs, mut record: RunRecord) -> Result<()> {
@@ -210,7 +210,8 @@ fn figures(
     if let Some((refs, qs)) = images {
         let input = strip::StripInput {
             title: plot_title(report, "Top-1 matches"),
-            caption: plot::caption(report),
+            // One line on the image; the rest is in FIGURES_PROVENANCE.
+            caption: plot::short_caption(report),
             methods: methods
                 .iter()
                 .map(|m| (m.label.as_str(), &m.matches))
