@@ -225,7 +225,8 @@ fn a_legend_too_long_for_its_figure_fails_the_check() {
         .collect();
     let fig: Figure = auc_vs_level_chart(&points, "too many", "level", text(), &[]).into();
     let (_, drawn) = render_drawn(&fig, std::path::Path::new("too-many")).unwrap();
-    assert!(drawn[0].check().is_err(), "{:?}", drawn[0].legend);
+    let e = drawn[0].check().unwrap_err();
+    assert!(e.contains("legend"), "{e}");
 }
 
 fn drawn() -> Drawn {
