@@ -1197,6 +1197,8 @@ fn spl_run_on_descriptors_gives_the_numbers_of_the_images_that_made_them() {
         format!("{dim}-d float64)"),
         "**Weights**: none used (the descriptors were given, not extracted)".to_string(),
         "**SeqSLAM-SAD-pixels on day → night** — skipped: it reads the images themselves".into(),
+        // The fusion rows name what they fuse: these descriptors, not a CNN's.
+        "found online; the given descriptors only".into(),
     ] {
         assert!(
             report.contains(&said),
@@ -1204,6 +1206,7 @@ fn spl_run_on_descriptors_gives_the_numbers_of_the_images_that_made_them() {
         );
     }
     assert!(!report.contains("NOT the paper's weights"), "{report}");
+    assert!(!report.contains("the CNN descriptors"), "{report}");
 }
 
 /// The stage of `out`'s cache whose folder name starts with `prefix`.

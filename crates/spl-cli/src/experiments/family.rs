@@ -127,6 +127,12 @@ pub(crate) fn fusion_methods(front: &str) -> Vec<Classical> {
 /// its own pixel front-end); those marked `in_sweeps` are Gardens Point's
 /// sweep references.
 pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
+    classical_on(tw, "the CNN descriptors")
+}
+
+/// [`classical_on_cnn`]'s methods on descriptors from `front` (the fusion
+/// rows' descriptions name it).
+pub(crate) fn classical_on(tw: usize, front: &str) -> Vec<Classical> {
     let c = |label, args, on, description: String, in_sweeps| Classical {
         label,
         args,
@@ -150,7 +156,7 @@ pub(crate) fn classical_on_cnn(tw: usize) -> Vec<Classical> {
         c("VPR", MatchArgs::Vpr, Descriptors, "VPR: OPR's lazy search relocalising by dimensions hashing when the last 5 path nodes are hidden (non-match cost 3.7); its authors' example config".into(), true),
     ]
     .into_iter()
-    .chain(fusion_methods("the CNN descriptors"))
+    .chain(fusion_methods(front))
     .collect()
 }
 

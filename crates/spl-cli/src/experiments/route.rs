@@ -401,6 +401,19 @@ fn family(
         positions_variant: false,
     };
     let epochs = format!("{} epochs (`--epochs`)", s.large_epochs);
+    let source = match given_source(&rin, &qin) {
+        Some(given) => given,
+        None => Source::Cnn {
+            bayer: None,
+            model: torch_model(cache, route)?,
+        },
+    };
+    // What the fusion rows' descriptions say they fuse.
+    let front = match &source {
+        Source::Given { .. } => "the given descriptors",
+        Source::Cnn { model: Some(_), .. } => "the TorchScript network's descriptors",
+        _ => "the CNN descriptors",
+    };
     Ok(Family {
         models: if with_positions {
             MODELS.to_vec()
@@ -418,13 +431,8 @@ fn family(
                 ""
             }
         ),
-        source: match given_source(&rin, &qin) {
-            Some(given) => given,
-            None => Source::Cnn {
-                bayer: None,
-                model: torch_model(cache, route)?,
-            },
-        },
+        classical: super::family::classical_on(s.tw, front),
+        source,
         ..Family::cnn(
             "route",
             PaperDataset::Route,
@@ -436,8 +444,6 @@ fn family(
     })
 }
 
-/// The front-end of a route whose descriptors are given (both sides, as
-/// `spl run` requires), saying where they came from.
 /// The route's TorchScript network (`--model`), with its digest.
 fn torch_model(cache: &StageCache, route: &Route) -> Result<Option<TorchModel>> {
     let Some((path, normalise, l2_normalise)) = &route.model else {
@@ -454,6 +460,8 @@ fn torch_model(cache: &StageCache, route: &Route) -> Result<Option<TorchModel>> 
     }))
 }
 
+/// The front-end of a route whose descriptors are given (both sides, as
+/// `spl run` requires), saying where they came from.
 fn given_source(rin: &TraversalInputs, qin: &TraversalInputs) -> Option<Source> {
     let line = |g: &GivenDescriptors| g.line();
     let (r, q) = (rin.given.as_ref()?, qin.given.as_ref()?);
