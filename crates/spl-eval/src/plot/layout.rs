@@ -355,6 +355,21 @@ pub fn frame(
         x1: w - m,
         y1: bottom,
     };
+    // An entry wider than the figure is cut to fit, with "…".
+    let max_text = inner_w.saturating_sub(swatch_w() + 3 * legend_pad() as u32 + pt(3.0) as u32);
+    let legend: Vec<LegendEntry> = legend
+        .iter()
+        .map(|e| {
+            let bold = e.is_heading();
+            let fits = |s: &str| measure(s, LEGEND_PT, bold).0 <= max_text;
+            let mut e = e.clone();
+            if !fits(&e.text) {
+                e.text = cut(&e.text, &fits);
+            }
+            e
+        })
+        .collect();
+    let legend = &legend[..];
     let legend = (!legend.is_empty()).then(|| {
         let (col_w, rows) = legend_size(legend);
         let row_h = line_height(LEGEND_PT) as i32;

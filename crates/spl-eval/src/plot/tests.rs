@@ -205,6 +205,34 @@ fn every_figure_keeps_its_text_off_the_chart_and_on_the_canvas() {
     }
 }
 
+/// A method's name too long for the figure is cut to fit, not cut off.
+#[test]
+fn a_name_too_long_for_the_legend_is_cut_to_fit() {
+    if !have_font() {
+        return;
+    }
+    let long = "SPL-".to_string() + &"very-long-name-".repeat(12);
+    let points: Vec<Point> = [(long.as_str(), 0.9), ("DD", 0.5)]
+        .iter()
+        .flat_map(|&(m, a)| {
+            [0.0, 1.0].map(|x| Point {
+                method: m.into(),
+                x,
+                auc: a - 0.1 * x,
+            })
+        })
+        .collect();
+    let fig: Figure = auc_vs_level_chart(&points, "long", "level", text(), &[]).into();
+    let (_, drawn) = render_drawn(&fig, std::path::Path::new("long")).unwrap();
+    drawn[0].check().unwrap();
+    let entry = drawn[0]
+        .texts
+        .iter()
+        .find(|t| t.role == Role::Legend && t.text.starts_with("SPL-very"))
+        .unwrap();
+    assert!(entry.text.ends_with('…'), "{}", entry.text);
+}
+
 /// A legend with more entries than the figure has room for is caught by
 /// the same check: it runs off the canvas or onto the chart.
 #[test]
