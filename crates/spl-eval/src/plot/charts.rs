@@ -91,8 +91,9 @@ pub fn caption(report: &Report) -> Vec<String> {
     v
 }
 
-/// The one caption line of an evaluation's figures: data (traversals,
-/// queries), weights, TW, tolerance; the rest is in the sidecar.
+/// The one caption line of an evaluation's figures: data (dataset,
+/// traversals, queries), tolerance, TW, weights; the rest is in the
+/// sidecar.
 pub fn short_caption(report: &Report) -> Vec<String> {
     short_caption_at(report, true)
 }
@@ -103,27 +104,32 @@ fn short_caption_at(report: &Report, tolerance: bool) -> Vec<String> {
     let ev = &report.evaluation;
     let e = &report.provenance.experiment;
     let mut parts = Vec::new();
-    if let (Some(r), Some(q)) = (&e.reference, &e.query) {
-        parts.push(format!("{r} → {q}"));
-    }
-    parts.push(format!(
+    let queries = format!(
         "{} of {} queries",
         ev.queries.indices.len(),
         ev.queries.n_query
-    ));
-    if let Some(w) = &e.weights {
-        parts.push(format!("weights {w}"));
+    );
+    let data = match (&e.dataset, &e.reference, &e.query) {
+        (Some(d), Some(r), Some(q)) => format!("{d} {r} → {q}, "),
+        (None, Some(r), Some(q)) => format!("{r} → {q}, "),
+        (Some(d), _, _) => format!("{d}, "),
+        _ => String::new(),
+    };
+    parts.push(format!("{data}{queries}"));
+    if tolerance {
+        parts.push(format!(
+            "tolerance {} ({})",
+            ev.ground_truth.tolerance, ev.ground_truth.kind
+        ));
+    } else {
+        parts.push(format!("{} ground truth", ev.ground_truth.kind));
     }
     if let Some(t) = e.tw {
         parts.push(format!("TW {t}"));
     }
-    if tolerance {
-        parts.push(format!(
-            "{} ground truth, tolerance {}",
-            ev.ground_truth.kind, ev.ground_truth.tolerance
-        ));
-    } else {
-        parts.push(format!("{} ground truth", ev.ground_truth.kind));
+    // Last: a long weights name is what a narrow figure cuts.
+    if let Some(w) = &e.weights {
+        parts.push(format!("weights {w}"));
     }
     vec![parts.join("; ")]
 }
@@ -136,11 +142,9 @@ fn shorten(s: &str, n: usize) -> String {
     }
 }
 
-fn title_of(report: &Report, what: &str) -> String {
-    match &report.provenance.experiment.dataset {
-        Some(d) => format!("{what} — {d}"),
-        None => what.to_string(),
-    }
+/// A figure's title: what it shows (the data is in its caption).
+fn title_of(_report: &Report, what: &str) -> String {
+    what.to_string()
 }
 
 fn pr_series(report: &Report, group: Option<Group>) -> Vec<Series> {
@@ -169,10 +173,7 @@ fn pr(report: &Report, what: &str, series: Vec<Series>, size: FigureSize) -> Lin
     };
     let ev = &report.evaluation;
     LineChart {
-        title: title_of(
-            report,
-            &format!("{what}, tolerance {}", ev.ground_truth.tolerance),
-        ),
+        title: title_of(report, &format!("{what}, ±{}", ev.ground_truth.tolerance)),
         caption: short_caption(report),
         provenance: provenance(report),
         x_label: "Recall".into(),
@@ -193,7 +194,7 @@ fn pr(report: &Report, what: &str, series: Vec<Series>, size: FigureSize) -> Lin
 pub fn pr_chart(report: &Report) -> LineChart {
     pr(
         report,
-        "PR curves",
+        "PR curves, every method",
         pr_series(report, None),
         FigureSize::Wide { height_cm: 9.5 },
     )
@@ -210,8 +211,8 @@ pub fn pr_group_charts(report: &Report) -> Vec<(Group, LineChart)> {
             let rows = s.len() as f64;
             (!s.is_empty()).then(|| {
                 let what = match g {
-                    Group::Beyond => "PR curves beyond the paper".to_string(),
-                    _ => format!("PR curves, {} methods", g.short().to_lowercase()),
+                    Group::Beyond => "PR, beyond the paper".to_string(),
+                    _ => format!("PR, {} methods", g.short().to_lowercase()),
                 };
                 let size = FigureSize::Column {
                     height_cm: 8.0 + 0.3 * rows,

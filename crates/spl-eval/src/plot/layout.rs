@@ -161,14 +161,19 @@ impl Drawn {
     }
 }
 
-/// A font of the figure family, `size_pt` points, at the PNG's resolution.
+/// `plotters` takes a font's size as its line (1.24 em): the size that
+/// gives an em of the points asked for.
+const PLOTTERS_EM: f64 = 1.24;
+
+/// A font of the figure family whose em is `size_pt` points at the PNG's
+/// resolution.
 pub fn font(size_pt: f64, bold: bool) -> plotters::style::FontDesc<'static> {
     let style = if bold {
         FontStyle::Bold
     } else {
         FontStyle::Normal
     };
-    (FAMILY, pt(size_pt)).into_font().style(style)
+    (FAMILY, pt(size_pt) * PLOTTERS_EM).into_font().style(style)
 }
 
 /// The height given to one line of text of `size_pt` points (ascent and
