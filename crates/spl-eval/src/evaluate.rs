@@ -9,13 +9,16 @@ use crate::recall::{
 };
 use serde::{Deserialize, Serialize};
 use spl_core::{Matches, RunFrames, ScoreMatrix};
+use std::sync::Arc;
 
 /// One method's output: a score matrix, best matches, or both.
 #[derive(Debug, Clone)]
 pub struct MethodInput {
     pub label: String,
-    /// `[reference × query]`, needed for recall@K.
-    pub scores: Option<ScoreMatrix>,
+    /// `[reference × query]`, needed for recall@K; shared, so that a
+    /// caller holding the matrix (the Python package) evaluates it without
+    /// a copy.
+    pub scores: Option<Arc<ScoreMatrix>>,
     /// Best match per query with confidence: the PR curve's input.
     pub matches: Matches,
     /// The original frame of each reference row and query column, as the
@@ -28,6 +31,15 @@ impl MethodInput {
     /// column arg-max of the scores ([`ScoreMatrix::best_matches`]); a method
     /// with its own confidence (SeqSLAM's ratio) should give its matches.
     pub fn new(label: &str, scores: Option<ScoreMatrix>, matches: Option<Matches>) -> Result<Self> {
+        Self::shared(label, scores.map(Arc::new), matches)
+    }
+
+    /// [`MethodInput::new`] with a score matrix the caller keeps too.
+    pub fn shared(
+        label: &str,
+        scores: Option<Arc<ScoreMatrix>>,
+        matches: Option<Matches>,
+    ) -> Result<Self> {
         if label.trim().is_empty() {
             return Err(Error::param("method label", "\"\"", "must not be empty"));
         }

@@ -116,7 +116,7 @@ pub(crate) fn pixel_params(
 #[pyclass(module = "spl", frozen)]
 pub(crate) struct Matches {
     pub(crate) inner: spl_core::Matches,
-    pub(crate) score_matrix: Option<ScoreMatrix>,
+    pub(crate) score_matrix: Option<std::sync::Arc<ScoreMatrix>>,
     #[pyo3(get)]
     pub(crate) method: String,
     params_json: String,
@@ -133,7 +133,7 @@ impl Matches {
         let MatchOutput { scores, matches } = m.output;
         Matches {
             inner: matches,
-            score_matrix: Some(scores),
+            score_matrix: Some(std::sync::Arc::new(scores)),
             method: m.method,
             params_json: m.params.to_string(),
             warnings: m.warnings,
@@ -193,7 +193,7 @@ impl Matches {
                         best.len()
                     )));
                 }
-                Some(ScoreMatrix::new(s))
+                Some(std::sync::Arc::new(ScoreMatrix::new(s)))
             }
             None => None,
         };

@@ -147,7 +147,7 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
 /// a list of them (labelled by their method).
 fn methods(obj: &Bound<'_, PyAny>) -> PyResult<(Vec<MethodInput>, bool)> {
     let one = |label: String, m: &Matches| {
-        MethodInput::new(&label, m.score_matrix.clone(), Some(m.inner.clone())).map_err(error)
+        MethodInput::shared(&label, m.score_matrix.clone(), Some(m.inner.clone())).map_err(error)
     };
     if let Ok(m) = obj.cast::<Matches>() {
         let m = m.get();
