@@ -67,14 +67,27 @@ pub fn recall_at_k(
             what: format!("a true match at tolerance {}", gt.tolerance()),
         });
     }
-    // Rank of each target = places ranked before it; one row-major pass.
+    // Rank of each target = places ranked before it, in one pass over the
+    // matrix in its memory order: by rows for a row-major matrix (a score
+    // file), by columns for a column-major one (the sequence methods').
+    let before = |r: usize, v: f32, (c, sc): (usize, f32)| v > sc || (v == sc && r < c);
     let mut rank = vec![0usize; targets.len()];
-    for (r, row) in s.rows().into_iter().enumerate() {
+    if !s.is_standard_layout() && s.t().is_standard_layout() {
         for (i, &(q, t)) in targets.iter().enumerate() {
-            if let Some((c, sc)) = t {
-                let v = row[q];
-                if v > sc || (v == sc && r < c) {
-                    rank[i] += 1;
+            if let Some(t) = t {
+                rank[i] = s
+                    .column(q)
+                    .iter()
+                    .enumerate()
+                    .filter(|&(r, &v)| before(r, v, t))
+                    .count();
+            }
+        }
+    } else {
+        for (r, row) in s.rows().into_iter().enumerate() {
+            for (i, &(q, t)) in targets.iter().enumerate() {
+                if let Some(t) = t {
+                    rank[i] += usize::from(before(r, row[q], t));
                 }
             }
         }
@@ -190,6 +203,28 @@ mod tests {
         let m = sm.best_matches();
         let qs = QuerySet::select(&QuerySelection::All, &[("m", &m)], sm.n_query()).unwrap();
         (sm, gt, qs)
+    }
+
+    /// A column-major matrix (how the sequence methods return theirs) is
+    /// ranked by columns; the result is the row-major one's, ties included.
+    #[test]
+    fn recall_at_k_is_the_same_in_either_memory_order() {
+        let s = ndarray::Array2::from_shape_fn((40, 30), |(r, q)| {
+            // Ties on purpose: few distinct values, some NaN.
+            match (r * 7 + q * 3) % 11 {
+                0 => f32::NAN,
+                v => (v % 4) as f32 + if r == q { 0.5 } else { 0.0 },
+            }
+        });
+        let mut f = ndarray::Array2::<f32>::zeros(ndarray::ShapeBuilder::f((40, 30)));
+        f.assign(&s);
+        assert!(!f.is_standard_layout());
+        let ks = [1, 2, 5, 10];
+        let (sm, gt, qs) = setup(s, 1);
+        let c = recall_at_k("m", &sm, &gt, &qs, &ks).unwrap();
+        let (fm, _, _) = setup(f, 1);
+        assert_eq!(recall_at_k("m", &fm, &gt, &qs, &ks).unwrap(), c);
+        assert!(c.iter().any(|&(_, r)| r > 0.0 && r < 1.0), "{c:?}");
     }
 
     #[test]
