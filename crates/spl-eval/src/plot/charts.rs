@@ -116,6 +116,12 @@ fn short_caption_at(report: &Report, tolerance: bool) -> Vec<String> {
         _ => String::new(),
     };
     parts.push(format!("{data}{queries}"));
+    // Second, so that a narrow figure cuts the settings rather than the
+    // weights' name and whether they are the paper's; their sha256 is in the
+    // provenance file beside the figure.
+    if let Some(w) = &e.weights {
+        parts.push(format!("weights {}", without_digest(w)));
+    }
     if tolerance {
         parts.push(format!(
             "tolerance {} ({})",
@@ -127,11 +133,18 @@ fn short_caption_at(report: &Report, tolerance: bool) -> Vec<String> {
     if let Some(t) = e.tw {
         parts.push(format!("TW {t}"));
     }
-    // Last: a long weights name is what a narrow figure cuts.
-    if let Some(w) = &e.weights {
-        parts.push(format!("weights {w}"));
-    }
     vec![parts.join("; ")]
+}
+
+/// `w` without a parenthesised `(sha256 …)` part.
+fn without_digest(w: &str) -> String {
+    match w.find(" (sha256 ") {
+        Some(i) => match w[i..].find(')') {
+            Some(j) => format!("{}{}", &w[..i], &w[i + j + 1..]),
+            None => w[..i].to_string(),
+        },
+        None => w.to_string(),
+    }
 }
 
 fn shorten(s: &str, n: usize) -> String {
@@ -432,4 +445,17 @@ pub fn auc_vs_latency_chart(points: &[Point], text: Captions) -> Result<LineChar
     c.x_range = x_extent(points, true);
     c.log_x = true;
     Ok(c.marked(&[]))
+}
+
+#[cfg(test)]
+mod caption_tests {
+    #[test]
+    fn the_caption_drops_the_weights_digest_and_keeps_the_rest() {
+        let w = "offline-x (sha256 72a05901925b...), NOT the paper's weights";
+        assert_eq!(
+            super::without_digest(w),
+            "offline-x, NOT the paper's weights"
+        );
+        assert_eq!(super::without_digest("mine"), "mine");
+    }
 }
