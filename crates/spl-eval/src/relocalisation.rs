@@ -52,14 +52,20 @@ impl Jumps {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Relocalisation {
     /// Frames from each jump (of [`Jumps::at`]) to the first of `run`
-    /// consecutive correct matches; `None`: not within that piece.
+    /// consecutive correct matches; `None`: not within that piece, or the
+    /// piece is shorter than `run` frames (counted in `short`).
     pub frames: Vec<Option<usize>>,
     /// Median over the jumps it relocalised after (`None`: none).
     pub median: Option<f64>,
     /// The most frames it took (`None`: it relocalised after no jump).
     pub worst: Option<usize>,
-    /// Jumps after which it did not relocalise within the piece.
+    /// Jumps after which it did not relocalise within a piece of at least
+    /// `run` frames.
     pub lost: usize,
+    /// Pieces shorter than `run` frames: no method can show `run`
+    /// consecutive matches there, so they are neither relocalised nor lost.
+    #[serde(default)]
+    pub short: usize,
 }
 
 /// The relocalisation of one method's `matches` after each of `jumps`.
@@ -68,11 +74,13 @@ pub fn relocalisation(matches: &Matches, gt: &GroundTruth, jumps: &Jumps) -> Rel
     let correct: Vec<bool> = (0..n)
         .map(|q| matches.best[q].is_some_and(|m| gt.is_correct(q, m.reference)))
         .collect();
-    let ends = jumps.at.iter().skip(1).copied().chain([n]);
+    let ends: Vec<usize> = jumps.at.iter().skip(1).copied().chain([n]).collect();
+    let too_short = |(&start, &end): (&usize, &usize)| end - start < jumps.run;
+    let short = jumps.at.iter().zip(&ends).filter(|p| too_short(*p)).count();
     let frames: Vec<Option<usize>> = jumps
         .at
         .iter()
-        .zip(ends)
+        .zip(ends.iter().copied())
         .map(|(&start, end)| {
             let mut streak = 0;
             for q in start..end {
@@ -92,7 +100,8 @@ pub fn relocalisation(matches: &Matches, gt: &GroundTruth, jumps: &Jumps) -> Rel
         k => Some((found[k / 2 - 1] + found[k / 2]) as f64 / 2.0),
     };
     Relocalisation {
-        lost: frames.iter().filter(|f| f.is_none()).count(),
+        lost: frames.iter().filter(|f| f.is_none()).count() - short,
+        short,
         worst: found.last().copied(),
         median,
         frames,
@@ -160,6 +169,19 @@ mod tests {
         assert_eq!((r.median, r.worst, r.lost), (Some(0.0), Some(0), 1));
         let never = relocalisation(&matches(&[None; 6]), &gt(6), &j);
         assert_eq!((never.median, never.worst, never.lost), (None, None, 2));
+    }
+
+    /// A piece shorter than the run cannot show it: not lost, counted short.
+    #[test]
+    fn a_piece_shorter_than_the_run_is_short_not_lost() {
+        // Pieces 0..5, 5..7 (two frames), 7..12; every match right.
+        let m = matches(&(0..12).map(Some).collect::<Vec<_>>());
+        let j = Jumps::new(vec![5, 7], 3, 12).unwrap();
+        let r = relocalisation(&m, &gt(12), &j);
+        assert_eq!(r.frames, vec![Some(0), None, Some(0)]);
+        assert_eq!((r.lost, r.short, r.worst), (0, 1, Some(0)));
+        let never = relocalisation(&matches(&[None; 12]), &gt(12), &j);
+        assert_eq!((never.lost, never.short), (2, 1));
     }
 
     #[test]

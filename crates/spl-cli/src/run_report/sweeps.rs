@@ -208,6 +208,22 @@ fn relocalisation(
         o,
         "Frames to relocalise after the query's start and each jump (to the first of {run} consecutive correct matches at the evaluation's tolerance; median / worst, and the jumps after which the method did not relocalise within the piece):\n"
     );
+    // The same for every method of a level: the cut, not the method.
+    let short: Vec<String> = with
+        .iter()
+        .filter_map(|(l, r)| {
+            let m = r.evaluation.methods.iter();
+            let s = m.filter_map(|m| m.relocalisation.as_ref()).next()?.short;
+            (s > 0).then(|| format!("{} = {l}: {s}", sw.kind.key))
+        })
+        .collect();
+    if !short.is_empty() {
+        let _ = writeln!(
+            o,
+            "Pieces shorter than {run} frames cannot show {run} consecutive matches and are left out of the counts ({}).\n",
+            short.join(", ")
+        );
+    }
     let _ = write!(o, "| Method |");
     for (l, _) in &with {
         let _ = write!(o, " {} = {l} |", sw.kind.key);
@@ -607,6 +623,7 @@ mod tests {
             median: Some(5.0),
             worst: Some(7),
             lost: 1,
+            short: 1,
         });
         let reports = vec![(1.0, Some(report(&[("SPL", 20)]))), (4.0, Some(cut))];
         let labels = vec!["SPL".to_string(), "ABLE".to_string()];
@@ -615,6 +632,10 @@ mod tests {
         assert!(o.contains("first of 10 consecutive correct matches"), "{o}");
         assert!(o.contains("| Method | noise = 4 |"), "{o}");
         assert!(o.contains("| SPL | 5 / 7 (1 lost) |"), "{o}");
+        assert!(
+            o.contains("Pieces shorter than 10 frames cannot show 10 consecutive matches and are left out of the counts (noise = 4: 1)."),
+            "{o}"
+        );
         assert!(o.contains("| ABLE | – |"), "{o}");
         let mut none = String::new();
         relocalisation(&mut none, &sw, &reports[..1], &labels);
