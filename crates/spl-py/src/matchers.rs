@@ -412,6 +412,7 @@ pub(crate) fn fusion_params(
     jump: Option<f64>,
     forget: Option<f64>,
     confidence_radius: Option<usize>,
+    hub_frames: Option<f64>,
 ) -> FusionParams {
     let mut p = FusionParams::new()
         .vision(!no_vision)
@@ -419,7 +420,7 @@ pub(crate) fn fusion_params(
     given!(p; vision_outlier = vision_outlier, vision_factors = vision_factors,
         sigma_steps = sigma_steps, position_outlier = position_outlier, speeds = speeds,
         speed_prior = speed_prior, jump = jump, forget = forget,
-        confidence_radius = confidence_radius);
+        confidence_radius = confidence_radius, hub_frames = hub_frames);
     p
 }
 
@@ -443,7 +444,7 @@ pub(crate) fn positions(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<ndarray:
 
 /// The fusion filter of vision and positions (not in the paper).
 #[pyfunction]
-#[pyo3(signature = (reference, query, *, reference_positions=None, query_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, resize=None, patch=8, no_patch_norm=false))]
+#[pyo3(signature = (reference, query, *, reference_positions=None, query_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, hub_frames=None, resize=None, patch=8, no_patch_norm=false))]
 fn fusion<'py>(
     py: Python<'py>,
     reference: Bound<'py, PyAny>,
@@ -461,6 +462,7 @@ fn fusion<'py>(
     jump: Option<f64>,
     forget: Option<f64>,
     confidence_radius: Option<usize>,
+    hub_frames: Option<f64>,
     resize: Option<(u32, u32)>,
     patch: usize,
     no_patch_norm: bool,
@@ -477,6 +479,7 @@ fn fusion<'py>(
         jump,
         forget,
         confidence_radius,
+        hub_frames,
     );
     let pos = match (reference_positions, query_positions) {
         (Some(r), Some(q)) => Some((

@@ -28,7 +28,7 @@ pub(crate) struct FusionFilter {
 #[pymethods]
 impl FusionFilter {
     #[new]
-    #[pyo3(signature = (reference, *, reference_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None))]
+    #[pyo3(signature = (reference, *, reference_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, hub_frames=None))]
     fn new(
         py: Python<'_>,
         reference: PyArrayLike2<'_, f32, AllowTypeChange>,
@@ -44,6 +44,7 @@ impl FusionFilter {
         jump: Option<f64>,
         forget: Option<f64>,
         confidence_radius: Option<usize>,
+        hub_frames: Option<f64>,
     ) -> PyResult<Self> {
         let params = fusion_params(
             no_vision,
@@ -57,6 +58,7 @@ impl FusionFilter {
             jump,
             forget,
             confidence_radius,
+            hub_frames,
         );
         let fusion = params.check().map_err(error)?;
         let rp = reference_positions

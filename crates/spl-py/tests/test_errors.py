@@ -24,6 +24,7 @@ def cli_error(*args):
         ("hmm", {"p_advance": 1.5}, ["--p-advance", 1.5]),
         ("delta", {"l": 7}, ["--l", 7]),
         ("fusion", {"jump": 1.0}, ["--jump", 1.0]),
+        ("fusion", {"hub_frames": -1.0}, ["--hub-frames", -1.0]),
         ("mcn", {"sparsity": 0.0}, ["--sparsity", 0.0]),
     ],
 )

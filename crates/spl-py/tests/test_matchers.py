@@ -38,6 +38,8 @@ CASES = [
     ("fusion", {}, []),
     ("fusion", {"jump": 0.01, "speeds": [1.0], "speed_prior": [1.0]},
      ["--jump", 0.01, "--speeds", "1", "--speed-prior", "1"]),
+    ("fusion", {"hub_frames": 0}, ["--hub-frames", 0]),
+    ("fusion", {"hub_frames": 40}, ["--hub-frames", 40]),
 ]
 
 

@@ -4,7 +4,7 @@
 use super::calibration::{calibrate, VisionCalibration};
 use super::params::FusionParams;
 use super::positions::{GaussFloor, Positions};
-use super::step::{step_kernel, z_scores, Step};
+use super::step::{standardise, step_kernel, z_scores, Step};
 use crate::validate;
 use ndarray::{Array2, ArrayView1, ArrayView2};
 use rayon::prelude::*;
@@ -69,6 +69,11 @@ pub struct FusionFilter {
     last_position: Option<[f64; 2]>,
     /// Scratch for the similarities of [`FusionFilter::step`].
     sim: Vec<f32>,
+    /// Per place, the sum of its z-scores over the query frames seen with
+    /// vision (empty with the correction off).
+    hub_sum: Vec<f64>,
+    /// Query frames in `hub_sum`.
+    hub_seen: usize,
 }
 
 impl FusionFilter {
@@ -126,6 +131,11 @@ impl FusionFilter {
             steps: 0,
             last_position: None,
             sim: vec![0.0; n],
+            hub_sum: match params.vision && params.hub_frames > 0.0 {
+                true => vec![0.0; n],
+                false => Vec::new(),
+            },
+            hub_seen: 0,
         })
     }
 
@@ -272,7 +282,7 @@ impl FusionFilter {
         // Per-place factors, each computed once and shared by the models
         // that use it, divided by their largest value (the log of which
         // goes into the evidence).
-        let z = similarity.map(z_scores);
+        let z = similarity.map(|s| self.unbiased(z_scores(s)));
         let vis: Vec<(Vec<f32>, f64)> = match &z {
             Some(z) => (0..self.mus.len())
                 .into_par_iter()
@@ -359,6 +369,32 @@ impl FusionFilter {
         let hi = (place + r + 1).min(n);
         let confidence = self.posterior[lo..hi].iter().sum::<f64>().min(1.0);
         Ok(FusionStep { place, confidence })
+    }
+
+    /// This frame's z-scores less each place's bias, `z_i − H_i/(t + k)`
+    /// (`H_i` the sum of place `i`'s z-scores over the `t` query frames
+    /// before, `k` [`FusionParams::hub_frames`]), standardised again; then
+    /// this frame's raw z-scores join `H`. Unchanged with the correction off.
+    fn unbiased(&mut self, z: Vec<f64>) -> Vec<f64> {
+        if self.hub_sum.is_empty() {
+            return z;
+        }
+        let t = self.hub_seen as f64;
+        let scale = 1.0 / (t + self.params.hub_frames);
+        let out: Vec<f64> = z
+            .iter()
+            .zip(&self.hub_sum)
+            .map(|(&zi, &h)| zi - h * scale)
+            .collect();
+        self.hub_sum
+            .iter_mut()
+            .zip(&z)
+            .for_each(|(h, &zi)| *h += zi);
+        self.hub_seen += 1;
+        match t > 0.0 {
+            true => standardise(out),
+            false => out,
+        }
     }
 
     /// The vision factor of the `v`-th vision factor, `ρ + (1 − ρ) e^{μz − μ²/2}`,

@@ -40,6 +40,23 @@
 //!   less; the bank holds `μ_ref × f` for every factor `f` of
 //!   [`FusionParams::vision_factors`] (default ½, ¼, ⅛), and the data choose
 //!   among them online (below). No query frame is used for fitting.
+//! - **Vision, hubs**: some places resemble every query frame more than the
+//!   others do (a generic stretch of track, snow on every frame of it), and
+//!   under "not the query's place" their z-scores are not `N(0, 1)` but
+//!   biased upwards. Such a place draws the belief whenever vision is
+//!   ambiguous, and a filter that sits on it does not let go (issue 33: on
+//!   Nordland winter pixels the belief sat on places 3,300–3,320 for the
+//!   first 90 frames of the route). The filter estimates each place's bias
+//!   from the query frames it has already seen: `z_i` is replaced by
+//!   `z_i − H_i / (t + k)`, `H_i` the sum of place `i`'s z-scores over the
+//!   `t` frames before, `k` a shrinkage ([`FusionParams::hub_frames`],
+//!   default 10, so that the first frames are hardly corrected), and the
+//!   result is standardised again. It is causal (only past frames), costs
+//!   `O(N)` per frame, and uses nothing but the query's own similarities.
+//!   The true place is among a frame's `N` places once, so its own
+//!   contribution to `H_i` is about `z_true / t`; a query that stands still at
+//!   one place for a long share of its frames lowers that place (measured
+//!   in the speed sweep of the report, whose speed 0.5 repeats frames).
 //! - **Positions, absolute** (when the query has positions):
 //!   `p_t ~ N(x_i, σ² I)` with probability `1 − ε`, or anywhere in a square
 //!   of side `extent + 6σ` around the route with probability `ε`
@@ -119,8 +136,9 @@
 //!
 //! Numerics: beliefs and factors are float32 (renormalised every frame; each
 //! factor divided by its largest value, whose log goes into the evidence,
-//! which is float64). Work per frame: the similarities (`N·D`), then
-//! `O(models·N)`, the models in parallel with rayon.
+//! which is float64); the hub sums are float64. Work per frame: the
+//! similarities (`N·D`), then `O(models·N)`, the models in parallel with
+//! rayon.
 //!
 //! Defaults are this crate's choices, each stated on its setter; the vision
 //! factors and the speed prior were chosen with Gardens Point in view

@@ -22,6 +22,9 @@ pub struct FusionParams {
     pub(crate) jump: f64,
     pub(crate) forget: f64,
     pub(crate) confidence_radius: usize,
+    /// Absent in run records written before issue 33: the correction was off.
+    #[serde(default)]
+    pub(crate) hub_frames: f64,
 }
 
 impl Default for FusionParams {
@@ -40,6 +43,7 @@ impl Default for FusionParams {
             jump: 1e-3,
             forget: 0.99,
             confidence_radius: 2,
+            hub_frames: 10.0,
         }
     }
 }
@@ -151,6 +155,17 @@ impl FusionParams {
         self
     }
 
+    /// Shrinkage `k` of the per-place bias correction, in query frames (≥ 0;
+    /// 0 turns the correction off). Each place's z-score is lowered by the
+    /// sum of its z-scores over the past query frames divided by
+    /// `frames seen + k` (the module docs, "Vision, hubs"). Default 10 (this
+    /// crate's choice: 5, 10, 20 and 50 gave AUC within 0.4 points of each
+    /// other on Nordland pixels and Gardens Point; docs/results/fusion.md).
+    pub fn hub_frames(mut self, k: f64) -> Self {
+        self.hub_frames = k;
+        self
+    }
+
     /// The checks of [`FusionParams::check`]: the error names the offending
     /// value.
     pub(super) fn validate(&self) -> Result<()> {
@@ -205,6 +220,14 @@ impl FusionParams {
         validate::finite("jump", self.jump)?;
         if !(0.0..1.0).contains(&self.jump) {
             return Err(validate::param("jump", self.jump, "must lie in [0, 1)"));
+        }
+        validate::finite("hub_frames", self.hub_frames)?;
+        if self.hub_frames < 0.0 {
+            return Err(validate::param(
+                "hub_frames",
+                self.hub_frames,
+                "must be at least 0 (0: no correction)",
+            ));
         }
         validate::finite("forget", self.forget)?;
         if self.forget <= 0.0 || self.forget > 1.0 {

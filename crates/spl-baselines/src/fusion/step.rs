@@ -3,12 +3,19 @@
 
 /// z-scores of one query's similarities over the places.
 pub(super) fn z_scores(s: &[f32]) -> Vec<f64> {
-    let n = s.len() as f64;
-    let mean = s.iter().map(|&v| v as f64).sum::<f64>() / n;
-    let var = s.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
+    standardise(s.iter().map(|&v| v as f64).collect())
+}
+
+/// `v` minus its mean, over its standard deviation (minus its mean alone
+/// when it is constant).
+pub(super) fn standardise(mut v: Vec<f64>) -> Vec<f64> {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|&x| (x - mean).powi(2)).sum::<f64>() / n;
     let sd = var.sqrt();
     let inv = if sd > 0.0 { 1.0 / sd } else { 0.0 };
-    s.iter().map(|&v| (v as f64 - mean) * inv).collect()
+    v.iter_mut().for_each(|x| *x = (*x - mean) * inv);
+    v
 }
 
 /// `Σ x` in eight float32 lanes (which the compiler vectorises; a plain

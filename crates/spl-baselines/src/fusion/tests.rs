@@ -299,6 +299,9 @@ fn one_model_is_the_textbook_forward_filter() {
     assert!(mu > 0.0);
     let rn = spl_core::l2_normalize_rows(r.view());
     let mut b = vec![1.0 / n as f64; n];
+    // The per-place bias correction with its default k = 10: the sum of
+    // each place's raw z-scores over the frames before.
+    let mut hub = vec![0.0f64; n];
     for frame in 0..q.nrows() {
         let first = frame == 0;
         let qn = {
@@ -307,8 +310,22 @@ fn one_model_is_the_textbook_forward_filter() {
             row.mapv(|x| x / norm)
         };
         let s: Vec<f64> = (0..n).map(|i| rn.row(i).dot(&qn) as f64).collect();
-        let m = s.iter().sum::<f64>() / n as f64;
-        let sd = (s.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n as f64).sqrt();
+        let standard = |v: &[f64]| -> Vec<f64> {
+            let m = v.iter().sum::<f64>() / n as f64;
+            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n as f64).sqrt();
+            v.iter().map(|x| (x - m) / sd).collect()
+        };
+        let raw = standard(&s);
+        let zs = match first {
+            true => raw.clone(),
+            false => {
+                let less: Vec<f64> = (0..n)
+                    .map(|i| raw[i] - hub[i] / (frame as f64 + 10.0))
+                    .collect();
+                standard(&less)
+            }
+        };
+        hub.iter_mut().zip(&raw).for_each(|(h, z)| *h += z);
         // The first frame's prediction is the uniform prior itself.
         let pred: Vec<f64> = match first {
             true => b.clone(),
@@ -316,12 +333,9 @@ fn one_model_is_the_textbook_forward_filter() {
                 .map(|j| (0..n).map(|i| b[i] * t[i][j]).sum())
                 .collect(),
         };
-        let like: Vec<f64> = s
+        let like: Vec<f64> = zs
             .iter()
-            .map(|v| {
-                let z = (v - m) / sd;
-                0.5 + 0.5 * (mu * z - 0.5 * mu * mu).exp()
-            })
+            .map(|z| 0.5 + 0.5 * (mu * z - 0.5 * mu * mu).exp())
             .collect();
         let un: Vec<f64> = pred.iter().zip(&like).map(|(a, l)| a * l).collect();
         let c: f64 = un.iter().sum();
@@ -464,6 +478,11 @@ fn invalid_parameters_name_the_value() {
         (FusionParams::new().jump(1.0), "jump = 1"),
         (FusionParams::new().forget(0.0), "forget = 0"),
         (FusionParams::new().jump(f64::NAN), "jump = NaN"),
+        (FusionParams::new().hub_frames(-1.0), "hub_frames = -1"),
+        (
+            FusionParams::new().hub_frames(f64::INFINITY),
+            "hub_frames = inf",
+        ),
     ];
     for (p, want) in cases {
         let e = p.check().unwrap_err().to_string();
@@ -506,4 +525,38 @@ fn invalid_parameters_name_the_value() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("must be finite"), "{e}");
+}
+
+/// Recall within ±2 of a query that also resembles reference place `hub`
+/// in every frame (`a` times that place's descriptor added), with the
+/// per-place bias correction at `k` (0: off).
+fn hub_recall(a: f32, k: f64) -> f64 {
+    let n = 80;
+    let (r, mut q) = route(n, 8, 1.0);
+    let hub = r.row(5).to_owned();
+    for mut row in q.rows_mut() {
+        row.scaled_add(a, &hub);
+    }
+    let fusion = FusionParams::new().hub_frames(k).check().unwrap();
+    recall_within(&fusion.match_traversals(r.view(), q.view()).unwrap(), 2)
+}
+
+#[test]
+fn a_place_that_resembles_every_query_frame_stops_drawing_the_belief() {
+    // Measured: 0.09 without, 0.94 with.
+    let (without, with) = (hub_recall(1.5, 0.0), hub_recall(1.5, 10.0));
+    assert!(with >= 0.9, "with the correction: {with}");
+    assert!(without + 0.5 <= with, "without {without}, with {with}");
+    // Where no place stands out, the correction changes little.
+    let (plain, corrected) = (hub_recall(0.0, 0.0), hub_recall(0.0, 10.0));
+    assert!((plain - corrected).abs() <= 0.05, "{plain} vs {corrected}");
+}
+
+#[test]
+fn run_records_without_hub_frames_read_as_off() {
+    let mut v = serde_json::to_value(FusionParams::new()).unwrap();
+    assert_eq!(v["hub_frames"], serde_json::json!(10.0));
+    v.as_object_mut().unwrap().remove("hub_frames");
+    let p: FusionParams = serde_json::from_value(v).unwrap();
+    assert_eq!(p, FusionParams::new().hub_frames(0.0));
 }

@@ -226,6 +226,7 @@ def fusion(
     jump: float = 1e-3,
     forget: float = 0.99,
     confidence_radius: int = 2,
+    hub_frames: float = 10,
     resize: Optional[Tuple[int, int]] = None,
     patch: int = 8,
     no_patch_norm: bool = False,
@@ -253,6 +254,7 @@ class FusionFilter:
         jump: float = 1e-3,
         forget: float = 0.99,
         confidence_radius: int = 2,
+        hub_frames: float = 10,
     ) -> None: ...
     def step(
         self, descriptor: npt.ArrayLike, position: Optional[Tuple[float, float]] = None

@@ -349,6 +349,16 @@ pub(crate) struct FusionArgs {
     /// Half-width of the window whose posterior mass is the confidence.
     #[arg(long, default_value_t = 2)]
     confidence_radius: usize,
+    /// Per-place bias correction: each place's z-score is lowered by its summed z-scores over the
+    /// past query frames over (frames seen + K), so that a place that resembles every query frame
+    /// stops drawing the belief; 0 turns it off.
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = 10.0,
+        allow_negative_numbers = true
+    )]
+    hub_frames: f64,
     #[command(flatten)]
     pub(crate) common: Common,
 }
@@ -368,7 +378,8 @@ impl FusionArgs {
                 .speed_prior(self.speed_prior.clone())
                 .jump(self.jump)
                 .forget(self.forget)
-                .confidence_radius(self.confidence_radius),
+                .confidence_radius(self.confidence_radius)
+                .hub_frames(self.hub_frames),
             positions: self
                 .reference_positions
                 .clone()
