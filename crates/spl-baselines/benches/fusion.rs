@@ -1,14 +1,16 @@
 //! Per-frame latency of the streaming fusion filter (issue 17's goal: under
 //! 1 ms per frame on 3,576 reference places, median).
 //!
-//! `cargo bench -p spl-baselines --bench fusion [-- --places N --dim D --frames F]`
+//! `cargo bench -p spl-baselines --bench fusion [-- --places N --dim D --frames F --similarity-dims K,K]`
 //!
 //! A synthetic route (each dimension a sinusoid of its own frequency, the
 //! query the route with noise, positions on a line with noise): the filter's
 //! work does not depend on what the descriptors show, only on their number
 //! and dimension. Timed per frame, on one thread: `step` (similarities of
 //! the query to every place, then the filter) and `step_similarity` (the
-//! filter given the similarities), with positions (the full bank) and
+//! filter given the similarities; exact, then in each subspace of
+//! `--similarity-dims`, default 256 and 512, with the best 64 places exact),
+//! with positions (the full bank) and
 //! without (descriptors only). Prints a Markdown table with the median, the
 //! 90th percentile and the bank's size.
 
@@ -35,6 +37,9 @@ fn arg(name: &str, default: usize) -> usize {
         .unwrap_or(default)
 }
 
+/// Places computed again exactly with a subspace (the library's default).
+const RESCORE: usize = 64;
+
 fn quantile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
@@ -55,7 +60,6 @@ fn main() {
     let qp = Array2::from_shape_fn((frames, 2), |(t, a)| {
         rp[[t, a]] + 3.0 * (u((1 << 50) + (2 * t + a) as u64) - 0.5)
     });
-    let fusion = FusionParams::new().check().expect("defaults are valid");
     let sims: Vec<Vec<f32>> = {
         let rn = spl_core::l2_normalize_rows(r.view());
         (0..frames)
@@ -80,11 +84,25 @@ fn main() {
     println!();
     println!("| mode | models | what is timed | median ms/frame | p90 ms/frame |");
     println!("|---|---:|---|---:|---:|");
+    let dims: Vec<Option<usize>> = std::iter::once(None)
+        .chain(arg_list("--similarity-dims").into_iter().map(Some))
+        .collect();
+    let mut fits = Vec::new();
     for with_positions in [true, false] {
-        for given_similarity in [true, false] {
-            let mut f = fusion
+        for (given_similarity, dim) in
+            std::iter::once((true, None)).chain(dims.iter().map(|&d| (false, d)))
+        {
+            let t0 = Instant::now();
+            let mut f = FusionParams::new()
+                .similarity_dim(dim)
+                .rescore(RESCORE)
+                .check()
+                .expect("defaults are valid")
                 .filter(r.view(), with_positions.then(|| rp.view()))
                 .expect("filter builds");
+            if dim.is_some() && with_positions {
+                fits.push((dim, t0.elapsed().as_secs_f64()));
+            }
             let mut times = Vec::with_capacity(frames);
             for t in 0..frames {
                 let pos = with_positions.then(|| [qp[[t, 0]], qp[[t, 1]]]);
@@ -98,6 +116,13 @@ fn main() {
                 times.push(t0.elapsed().as_secs_f64() * 1e3);
                 std::hint::black_box(st);
             }
+            let what = match (given_similarity, dim) {
+                (true, _) => "filter (similarities given)".to_string(),
+                (false, None) => "similarities (exact) + filter".to_string(),
+                (false, Some(k)) => {
+                    format!("similarities ({k}-d subspace, best {RESCORE} exact) + filter")
+                }
+            };
             println!(
                 "| {} | {} | {} | {:.3} | {:.3} |",
                 if with_positions {
@@ -106,14 +131,34 @@ fn main() {
                     "descriptors only"
                 },
                 f.n_models(),
-                if given_similarity {
-                    "filter (similarities given)"
-                } else {
-                    "similarities + filter"
-                },
+                what,
                 quantile(&mut times.clone(), 0.5),
                 quantile(&mut times, 0.9)
             );
         }
     }
+    println!();
+    for (dim, secs) in fits {
+        println!(
+            "Fitting the {}-d subspace on the reference: {secs:.2} s (once, when the filter is built).",
+            dim.unwrap_or(0)
+        );
+    }
+}
+
+/// A comma-separated list of numbers after `name` (empty if absent).
+fn arg_list(name: &str) -> Vec<usize> {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.split(',')
+                .map(|x| {
+                    x.parse()
+                        .unwrap_or_else(|_| panic!("{name} {x}: not a number"))
+                })
+                .collect()
+        })
+        .unwrap_or_else(|| vec![256, 512])
 }

@@ -413,14 +413,17 @@ pub(crate) fn fusion_params(
     forget: Option<f64>,
     confidence_radius: Option<usize>,
     hub_frames: Option<f64>,
+    similarity_dim: Option<usize>,
+    rescore: Option<usize>,
 ) -> FusionParams {
     let mut p = FusionParams::new()
         .vision(!no_vision)
-        .vision_snr(vision_snr);
+        .vision_snr(vision_snr)
+        .similarity_dim(similarity_dim);
     given!(p; vision_outlier = vision_outlier, vision_factors = vision_factors,
         sigma_steps = sigma_steps, position_outlier = position_outlier, speeds = speeds,
         speed_prior = speed_prior, jump = jump, forget = forget,
-        confidence_radius = confidence_radius, hub_frames = hub_frames);
+        confidence_radius = confidence_radius, hub_frames = hub_frames, rescore = rescore);
     p
 }
 
@@ -444,7 +447,7 @@ pub(crate) fn positions(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<ndarray:
 
 /// The fusion filter of vision and positions (not in the paper).
 #[pyfunction]
-#[pyo3(signature = (reference, query, *, reference_positions=None, query_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, hub_frames=None, resize=None, patch=8, no_patch_norm=false))]
+#[pyo3(signature = (reference, query, *, reference_positions=None, query_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, hub_frames=None, similarity_dim=None, rescore=None, resize=None, patch=8, no_patch_norm=false))]
 fn fusion<'py>(
     py: Python<'py>,
     reference: Bound<'py, PyAny>,
@@ -463,6 +466,8 @@ fn fusion<'py>(
     forget: Option<f64>,
     confidence_radius: Option<usize>,
     hub_frames: Option<f64>,
+    similarity_dim: Option<usize>,
+    rescore: Option<usize>,
     resize: Option<(u32, u32)>,
     patch: usize,
     no_patch_norm: bool,
@@ -480,6 +485,8 @@ fn fusion<'py>(
         forget,
         confidence_radius,
         hub_frames,
+        similarity_dim,
+        rescore,
     );
     let pos = match (reference_positions, query_positions) {
         (Some(r), Some(q)) => Some((

@@ -28,7 +28,7 @@ pub(crate) struct FusionFilter {
 #[pymethods]
 impl FusionFilter {
     #[new]
-    #[pyo3(signature = (reference, *, reference_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, hub_frames=None))]
+    #[pyo3(signature = (reference, *, reference_positions=None, no_vision=false, vision_outlier=None, vision_factors=None, vision_snr=None, sigma_steps=None, position_outlier=None, speeds=None, speed_prior=None, jump=None, forget=None, confidence_radius=None, hub_frames=None, similarity_dim=None, rescore=None))]
     fn new(
         py: Python<'_>,
         reference: PyArrayLike2<'_, f32, AllowTypeChange>,
@@ -45,6 +45,8 @@ impl FusionFilter {
         forget: Option<f64>,
         confidence_radius: Option<usize>,
         hub_frames: Option<f64>,
+        similarity_dim: Option<usize>,
+        rescore: Option<usize>,
     ) -> PyResult<Self> {
         let params = fusion_params(
             no_vision,
@@ -59,6 +61,8 @@ impl FusionFilter {
             forget,
             confidence_radius,
             hub_frames,
+            similarity_dim,
+            rescore,
         );
         let fusion = params.check().map_err(error)?;
         let rp = reference_positions

@@ -40,6 +40,7 @@ CASES = [
      ["--jump", 0.01, "--speeds", "1", "--speed-prior", "1"]),
     ("fusion", {"hub_frames": 0}, ["--hub-frames", 0]),
     ("fusion", {"hub_frames": 40}, ["--hub-frames", 40]),
+    ("fusion", {"similarity_dim": 8, "rescore": 4}, ["--similarity-dim", 8, "--rescore", 4]),
 ]
 
 

@@ -4,6 +4,7 @@
 use super::calibration::{calibrate, VisionCalibration};
 use super::params::FusionParams;
 use super::positions::{GaussFloor, Positions};
+use super::reduced::Reduced;
 use super::step::{standardise, step_kernel, z_scores, Step};
 use crate::validate;
 use ndarray::{Array2, ArrayView1, ArrayView2};
@@ -74,6 +75,9 @@ pub struct FusionFilter {
     hub_sum: Vec<f64>,
     /// Query frames in `hub_sum`.
     hub_seen: usize,
+    /// The reference in a fitted subspace, for fast similarities
+    /// ([`FusionParams::similarity_dim`]).
+    reduced: Option<Reduced>,
 }
 
 impl FusionFilter {
@@ -88,6 +92,7 @@ impl FusionFilter {
         }
         let n = reference.nrows();
         let unit = spl_core::l2_normalize_rows(reference);
+        let reduced = Reduced::fit(params, unit.view());
         let calibration = calibrate(params, reference);
         let mu_ref = calibration.used;
         let mut warnings: Vec<String> = calibration.warning().into_iter().collect();
@@ -136,6 +141,7 @@ impl FusionFilter {
                 false => Vec::new(),
             },
             hub_seen: 0,
+            reduced,
         })
     }
 
@@ -165,6 +171,12 @@ impl FusionFilter {
     /// not all at one point).
     pub fn uses_positions(&self) -> bool {
         self.positions.is_some()
+    }
+
+    /// Dimensions of the subspace of the streaming similarities (`None`:
+    /// exact; [`FusionParams::similarity_dim`]).
+    pub fn similarity_dim(&self) -> Option<usize> {
+        self.reduced.as_ref().map(|r| r.dim())
     }
 
     /// Models in the bank.
@@ -232,15 +244,19 @@ impl FusionFilter {
             (unit.row(0), 1.0)
         };
         let mut sim = std::mem::take(&mut self.sim);
-        let d = self.reference.ncols();
-        let flat = self.reference.as_slice().expect("owned, standard layout");
-        sim.par_chunks_mut(256)
-            .zip(flat.par_chunks(256 * d))
-            .for_each(|(out, rows)| {
-                for (s, r) in out.iter_mut().zip(rows.chunks_exact(d)) {
-                    *s = ArrayView1::from(r).dot(&q) * inv;
-                }
-            });
+        match &self.reduced {
+            Some(r) => r.similarities(self.reference.view(), q, inv, &mut sim),
+            None => {
+                let flat = self.reference.as_slice().expect("owned, standard layout");
+                sim.par_chunks_mut(256)
+                    .zip(flat.par_chunks(256 * d))
+                    .for_each(|(out, rows)| {
+                        for (s, r) in out.iter_mut().zip(rows.chunks_exact(d)) {
+                            *s = ArrayView1::from(r).dot(&q) * inv;
+                        }
+                    });
+            }
+        }
         let out = self.step_similarity(Some(&sim), position);
         self.sim = sim;
         out

@@ -80,13 +80,17 @@ impl Fusion {
 impl Fusion {
     /// Runs the filter over a whole query: the posterior per column and the
     /// best match per query. `similarity`: `[reference × query]` cosine
-    /// similarities (`None` with vision off).
+    /// similarities; `None` with vision off, or with
+    /// [`FusionParams::similarity_dim`], where each frame's similarities
+    /// come from `query` as [`FusionFilter::step`] computes them.
     fn run(
         &self,
         reference: ArrayView2<f32>,
         similarity: Option<ArrayView2<f32>>,
-        n_query: usize,
+        query: ArrayView2<f32>,
     ) -> Result<MatchOutput> {
+        let n_query = query.nrows();
+        let streamed = self.params.vision && similarity.is_none();
         let (rp, qp) = match &self.positions {
             Some((r, q)) => (Some(r.view()), Some(q.view())),
             None => (None, None),
@@ -118,7 +122,10 @@ impl Fusion {
                 }
                 None => None,
             };
-            let st = f.step_similarity(s, pos)?;
+            let st = match streamed {
+                true => f.step(&query.row(t).to_vec(), pos)?,
+                false => f.step_similarity(s, pos)?,
+            };
             for (o, p) in scores.column_mut(t).iter_mut().zip(f.posterior()) {
                 *o = *p as f32;
             }
@@ -159,11 +166,10 @@ impl Matcher for Fusion {
         } else {
             validate::descriptor_pair(reference, query)?;
         }
-        let sim = if self.params.vision {
-            Some(similarity_scores(&Gemm::cosine(reference, query), None))
-        } else {
-            None
+        let sim = match self.params.vision && self.params.similarity_dim.is_none() {
+            true => Some(similarity_scores(&Gemm::cosine(reference, query), None)),
+            false => None,
         };
-        self.run(reference, sim.as_ref().map(|s| s.view()), query.nrows())
+        self.run(reference, sim.as_ref().map(|s| s.view()), query)
     }
 }

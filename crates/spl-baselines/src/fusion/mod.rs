@@ -157,6 +157,7 @@ mod filter;
 mod matcher;
 mod params;
 mod positions;
+mod reduced;
 mod step;
 #[cfg(test)]
 mod tests;

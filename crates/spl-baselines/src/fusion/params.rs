@@ -25,6 +25,14 @@ pub struct FusionParams {
     /// Absent in run records written before issue 33: the correction was off.
     #[serde(default)]
     pub(crate) hub_frames: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) similarity_dim: Option<usize>,
+    #[serde(default = "default_rescore")]
+    pub(crate) rescore: usize,
+}
+
+fn default_rescore() -> usize {
+    64
 }
 
 impl Default for FusionParams {
@@ -44,6 +52,8 @@ impl Default for FusionParams {
             forget: 0.99,
             confidence_radius: 2,
             hub_frames: 10.0,
+            similarity_dim: None,
+            rescore: default_rescore(),
         }
     }
 }
@@ -166,6 +176,26 @@ impl FusionParams {
         self
     }
 
+    /// Streaming similarities in a `k`-dimensional subspace fitted on the
+    /// reference (≥ 1; `None`, the default: exact, every place against every
+    /// dimension). [`FusionFilter::step`] then reads `k·(N + D)` values per
+    /// frame instead of `N·D` and computes the [`FusionParams::rescore`] best
+    /// places again exactly. Fitting reads the reference three times more
+    /// (seconds at 3,576 × 4,096). A `k` not below the dimension or the
+    /// number of places changes nothing. Measured in docs/results/fusion.md.
+    pub fn similarity_dim(mut self, k: Option<usize>) -> Self {
+        self.similarity_dim = k;
+        self
+    }
+
+    /// With [`FusionParams::similarity_dim`]: places whose similarity is
+    /// computed again exactly each frame, the best by the subspace's
+    /// approximation. Default 64.
+    pub fn rescore(mut self, m: usize) -> Self {
+        self.rescore = m;
+        self
+    }
+
     /// The checks of [`FusionParams::check`]: the error names the offending
     /// value.
     pub(super) fn validate(&self) -> Result<()> {
@@ -220,6 +250,13 @@ impl FusionParams {
         validate::finite("jump", self.jump)?;
         if !(0.0..1.0).contains(&self.jump) {
             return Err(validate::param("jump", self.jump, "must lie in [0, 1)"));
+        }
+        if self.similarity_dim == Some(0) {
+            return Err(validate::param(
+                "similarity_dim",
+                0,
+                "must be at least 1 (leave it out for exact similarities)",
+            ));
         }
         validate::finite("hub_frames", self.hub_frames)?;
         if self.hub_frames < 0.0 {

@@ -480,6 +480,10 @@ fn invalid_parameters_name_the_value() {
         (FusionParams::new().jump(f64::NAN), "jump = NaN"),
         (FusionParams::new().hub_frames(-1.0), "hub_frames = -1"),
         (
+            FusionParams::new().similarity_dim(Some(0)),
+            "similarity_dim = 0",
+        ),
+        (
             FusionParams::new().hub_frames(f64::INFINITY),
             "hub_frames = inf",
         ),
@@ -559,4 +563,30 @@ fn run_records_without_hub_frames_read_as_off() {
     v.as_object_mut().unwrap().remove("hub_frames");
     let p: FusionParams = serde_json::from_value(v).unwrap();
     assert_eq!(p, FusionParams::new().hub_frames(0.0));
+}
+
+#[test]
+fn fast_similarities_stream_as_the_whole_traversal_and_stay_close_to_exact() {
+    let (r, q) = route(120, 48, 1.0);
+    let exact = FusionParams::new().check().unwrap();
+    let fast = FusionParams::new()
+        .similarity_dim(Some(12))
+        .check()
+        .unwrap();
+    let out = fast.match_traversals(r.view(), q.view()).unwrap();
+    let mut f = fast.filter(r.view(), None).unwrap();
+    assert_eq!(f.similarity_dim(), Some(12));
+    for t in 0..q.nrows() {
+        let st = f.step(q.row(t).as_slice().unwrap(), None).unwrap();
+        assert_eq!(
+            out.matches.best[t].unwrap().reference,
+            st.place,
+            "frame {t}"
+        );
+    }
+    let (a, b) = (
+        recall_within(&exact.match_traversals(r.view(), q.view()).unwrap(), 2),
+        recall_within(&out, 2),
+    );
+    assert!(a >= 0.9 && (a - b).abs() <= 0.05, "exact {a}, fast {b}");
 }

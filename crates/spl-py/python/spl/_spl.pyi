@@ -227,6 +227,8 @@ def fusion(
     forget: float = 0.99,
     confidence_radius: int = 2,
     hub_frames: float = 10,
+    similarity_dim: Optional[int] = None,
+    rescore: int = 64,
     resize: Optional[Tuple[int, int]] = None,
     patch: int = 8,
     no_patch_norm: bool = False,
@@ -255,6 +257,8 @@ class FusionFilter:
         forget: float = 0.99,
         confidence_radius: int = 2,
         hub_frames: float = 10,
+        similarity_dim: Optional[int] = None,
+        rescore: int = 64,
     ) -> None: ...
     def step(
         self, descriptor: npt.ArrayLike, position: Optional[Tuple[float, float]] = None

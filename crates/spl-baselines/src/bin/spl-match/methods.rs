@@ -359,6 +359,14 @@ pub(crate) struct FusionArgs {
         allow_negative_numbers = true
     )]
     hub_frames: f64,
+    /// Fast similarities: each frame's similarity to every place in a K-dimensional subspace
+    /// fitted on the reference (seconds to fit), then the --rescore best places exactly. Default:
+    /// exact similarities.
+    #[arg(long, value_name = "K")]
+    similarity_dim: Option<usize>,
+    /// With --similarity-dim: places computed again exactly per frame.
+    #[arg(long, value_name = "M", default_value_t = 64)]
+    rescore: usize,
     #[command(flatten)]
     pub(crate) common: Common,
 }
@@ -379,7 +387,9 @@ impl FusionArgs {
                 .jump(self.jump)
                 .forget(self.forget)
                 .confidence_radius(self.confidence_radius)
-                .hub_frames(self.hub_frames),
+                .hub_frames(self.hub_frames)
+                .similarity_dim(self.similarity_dim)
+                .rescore(self.rescore),
             positions: self
                 .reference_positions
                 .clone()
