@@ -194,14 +194,17 @@ fn dry_run_plans_nordland_and_lists_skipped_experiments() {
         assert!(out.contains(stage), "no {stage} in\n{out}");
     }
     // Noise leaves the descriptors alone: the classical methods are not
-    // re-run for it; the fusion filter, which reads positions, is (issue 17).
+    // re-run for it; the fusion filter, which reads positions, is (issue 17),
+    // with its positions-only mode (issue 33).
     let noise_matches: Vec<&str> = out
         .lines()
         .filter(|l| l.contains("match-nordland-summer-winter-noise-"))
         .collect();
-    assert_eq!(noise_matches.len(), 4, "{out}");
+    assert_eq!(noise_matches.len(), 8, "{out}");
     assert!(
-        noise_matches.iter().all(|l| l.contains("-fusion ")),
+        noise_matches
+            .iter()
+            .all(|l| l.contains("-fusion ") || l.contains("-fusion-positions-only ")),
         "{noise_matches:?}"
     );
     // The variant differs in the query's positions only: of the classical
@@ -371,12 +374,12 @@ fn dry_run_plans_the_datasets_beyond_the_mirror_when_present() {
         assert!(stdout.contains(stage), "no {stage} in\n{stdout}");
     }
     for line in [
-        "experiment gp-dl-nr: Gardens Point D-L→N-R — 16 methods, ground truth ±3 frames",
-        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 16 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 16 methods, ground truth ±3 frames",
-        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 16 methods, ground truth ±3 frames",
-        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 16 methods, ground truth within 20 m (positions)",
-        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 16 methods, ground truth within 20 m (positions)",
+        "experiment gp-dl-nr: Gardens Point D-L→N-R — 17 methods, ground truth ±3 frames",
+        "experiment nordland-full-summer-fall: Nordland 0.1 fps summer→fall (full frames, 3577 frames) — 17 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-sunlight: Oxford RobotCar overcast→sunlight (1000 frames) — 17 methods, ground truth ±3 frames",
+        "experiment oxford-overcast-night: Oxford RobotCar overcast→night (1000 frames) — 17 methods, ground truth ±3 frames",
+        "experiment st-lucia-100909_1000: St Lucia 190809_0845→100909_1000 — 17 methods, ground truth within 20 m (positions)",
+        "experiment st-lucia-110909_1545: St Lucia 190809_0845→110909_1545 — 17 methods, ground truth within 20 m (positions)",
     ] {
         assert!(stdout.contains(line), "no `{line}` in\n{stdout}");
     }
@@ -669,7 +672,7 @@ fn spl_run_plans_what_the_inputs_allow() {
     }
     // With positions on both sides the fusion filter reads them too.
     assert!(
-        out.contains("16 methods, ground truth within 5 m (positions)")
+        out.contains("17 methods, ground truth within 5 m (positions)")
             && out.contains("match-route-fusion "),
         "{out}"
     );

@@ -90,7 +90,7 @@ fn spl_run_on_descriptors_plans_every_method_that_reads_them_and_no_extraction()
         "{out}"
     );
     assert!(
-        out.contains("experiment route: ref → qry — 15 methods"),
+        out.contains("experiment route: ref → qry — 16 methods"),
         "{out}"
     );
 
@@ -106,7 +106,7 @@ fn spl_run_on_descriptors_plans_every_method_that_reads_them_and_no_extraction()
     assert!(out.contains("match-route-seqslam-sad-pixels "), "{out}");
     assert!(!out.contains("extract-"), "{out}");
     assert!(
-        out.contains("experiment route: ref → qry — 16 methods"),
+        out.contains("experiment route: ref → qry — 17 methods"),
         "{out}"
     );
 }

@@ -120,6 +120,15 @@ pub(crate) fn fusion_methods(front: &str) -> Vec<Classical> {
             on_resampled: None,
             reads_positions: false,
         },
+        Classical {
+            label: "Fusion-positions-only",
+            args: MatchArgs::FusionPositionsOnly,
+            on: MatchOn::Descriptors,
+            description: format!("{fused}; the query's positions only (--no-vision)"),
+            in_sweeps: false,
+            on_resampled: None,
+            reads_positions: true,
+        },
     ]
 }
 

@@ -173,6 +173,7 @@ pub(crate) fn plan(p: &mut Planner, base: &Base) -> Result<()> {
             fusion: base
                 .reads_positions
                 .iter()
+                .filter(|c| c.args == MatchArgs::Fusion)
                 .map(|c| c.label.clone())
                 .collect(),
         });

@@ -25,7 +25,7 @@ pub(super) fn section(o: &mut String, sweeps: &[Sweep], run_dir: &Path, failed: 
         o,
         "## Positional input: noise, drift and speed changes; relocalisation\n"
     );
-    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. Relocalisation cuts the query into pieces played out of order (`spl-perturb --pieces N`, seeded; no piece is followed by the next): the query starts mid-route and jumps to another part of the route N − 1 times, positions and descriptors together, and every method runs again on each cut query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). `Fusion` (not in the paper: the fusion filter of vision and positions, `spl-match fusion`) reads the positions, so it runs again at every level with that level's positions; `Fusion-descriptors-only` is the same filter without them. AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
+    let _ = writeln!(o, "The paper's protocol gives the query the reference's own positions. Here the query's positions are perturbed before localisation (`spl-perturb`, seeded; the perturbation of each level is recorded in its stage's `perturbation.json`): Gaussian noise of σ per axis; random-walk drift whose every step adds an error of σ = rate × that step's length (odometry-like, growing with distance); and speed changes, which resample the query (frames skipped or repeated, descriptors and positions together; ground truth follows the original frame of each resampled query). Noise and drift leave the descriptors alone, so the classical methods (which read no positions) keep their unperturbed results and are drawn as reference lines; speed changes re-run them on each resampled query. Relocalisation cuts the query into pieces played out of order (`spl-perturb --pieces N`, seeded; no piece is followed by the next): the query starts mid-route and jumps to another part of the route N − 1 times, positions and descriptors together, and every method runs again on each cut query. `SPL-noise-aug` and `SPL-speed-aug` are SPL trained with the robustness options (off by default; they are not the paper's settings). `Fusion` (not in the paper: the fusion filter of vision and positions, `spl-match fusion`) reads the positions, so it runs again at every level with that level's positions; `Fusion-descriptors-only` is the same filter without them, and `Fusion-positions-only` the same filter on the positions alone (`--no-vision`). AUC % at ±2 / ±10 frames; all methods of a level are evaluated on the same queries.\n");
     for sw in sweeps {
         sweep(o, sw, run_dir, failed);
     }
@@ -99,6 +99,14 @@ fn sweep(o: &mut String, sw: &Sweep, run_dir: &Path, failed: &mut Vec<Failure>) 
                 positions_gain(sw, &reports, fused, &alone)
             );
         }
+        let modes = [alone, format!("{fused}-positions-only")];
+        if modes.iter().all(|m| labels.contains(m)) {
+            let _ = writeln!(
+                o,
+                "- **{fused}** against its own inputs: {}.",
+                own_inputs_verdict(sw, &reports, fused, &modes)
+            );
+        }
     }
     let _ = writeln!(o);
     for &t in &TOLERANCES {
@@ -130,6 +138,48 @@ fn positions_gain(
         "the query's positions add (AUC points at ±{t} frames over {alone}, the same filter on descriptors alone) {}; where they add nothing, vision carries it",
         cells.join(", ")
     )
+}
+
+/// Issue 33's test of the fusion filter `fused`: at every level and both
+/// tolerances, at least the better of its own single-input `modes`
+/// (descriptors only, positions only) less 1 point. The levels where it
+/// falls short, with the numbers, or that it never does.
+fn own_inputs_verdict(
+    sw: &Sweep,
+    reports: &[(f64, Option<Report>)],
+    fused: &str,
+    modes: &[String],
+) -> String {
+    let mut short = Vec::new();
+    for (level, r) in reports {
+        let Some(r) = r else { continue };
+        for &t in &TOLERANCES {
+            let Some(v) = auc_at(r, fused, t) else {
+                continue;
+            };
+            let best = modes
+                .iter()
+                .filter_map(|m| auc_at(r, m, t).map(|a| (a, m)))
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((b, m)) = best {
+                if v < b - 0.01 {
+                    short.push(format!(
+                        "{} = {level}, ±{t}: {} against {m} {}",
+                        sw.kind.key,
+                        pct_or_dash(Some(v)),
+                        pct_or_dash(Some(b))
+                    ));
+                }
+            }
+        }
+    }
+    match short.is_empty() {
+        true => "within 1 point of the better of its descriptors-only and positions-only modes at every level, at ±2 and ±10 frames".into(),
+        false => format!(
+            "more than 1 point below the better of its descriptors-only and positions-only modes at {}",
+            short.join("; ")
+        ),
+    }
 }
 
 /// Issue 17's test of the fusion filter `fused` at ±`t` frames: at every
@@ -481,6 +531,25 @@ mod tests {
             g.contains("noise = 0: +0.0") && g.contains("noise = 5: +100.0"),
             "{g}"
         );
+        // Against its own single-input modes: the better of the two at each level.
+        let modes = ["Fusion-descriptors-only", "Fusion-positions-only"].map(String::from);
+        let own = |f, d, p| Some(report(&[("Fusion", f), (&modes[0], d), (&modes[1], p)]));
+        let levels = vec![
+            (0.0, own(20, 10, 20)),
+            (5.0, own(5, 18, 2)),
+            (10.0, own(12, 2, 12)),
+        ];
+        let v = own_inputs_verdict(&sw, &levels, "Fusion", &modes);
+        assert!(
+            v.contains("noise = 5, ±2:") && v.contains("against Fusion-descriptors-only"),
+            "{v}"
+        );
+        assert!(
+            !v.contains("noise = 0,") && !v.contains("noise = 10,"),
+            "{v}"
+        );
+        let v = own_inputs_verdict(&sw, &levels[..1], "Fusion", &modes);
+        assert!(v.starts_with("within 1 point"), "{v}");
     }
 
     /// The fusion filter on descriptors alone is a sweep reference, but

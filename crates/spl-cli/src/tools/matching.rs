@@ -50,6 +50,10 @@ pub enum MatchArgs {
     /// The fusion filter, its defaults (with the traversals' positions
     /// when the stage has them as inputs: [`Matcher::reads_positions`]).
     Fusion,
+    /// The fusion filter on the positions alone (`--no-vision`), its
+    /// defaults otherwise: the positions-only mode the fused filter is
+    /// measured against (issue 33).
+    FusionPositionsOnly,
 }
 
 /// A method of `spl-match` (its subcommand).
@@ -106,7 +110,7 @@ impl MatchArgs {
             MatchArgs::Ism => Matcher::Ism,
             MatchArgs::Mcn => Matcher::Mcn,
             MatchArgs::Vpr => Matcher::Vpr,
-            MatchArgs::Fusion => Matcher::Fusion,
+            MatchArgs::Fusion | MatchArgs::FusionPositionsOnly => Matcher::Fusion,
         }
     }
 
@@ -142,7 +146,8 @@ impl MatchArgs {
             | MatchArgs::Opr
             | MatchArgs::Ism
             | MatchArgs::Vpr
-            | MatchArgs::Fusion => Ok(()),
+            | MatchArgs::Fusion
+            | MatchArgs::FusionPositionsOnly => Ok(()),
         };
         verdict.map_err(|e| e.to_string())
     }
@@ -184,6 +189,7 @@ impl MatchArgs {
             | MatchArgs::Mcn
             | MatchArgs::Vpr
             | MatchArgs::Fusion => Vec::new(),
+            MatchArgs::FusionPositionsOnly => vec!["--no-vision".into()],
         }
     }
 }
