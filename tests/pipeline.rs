@@ -1178,7 +1178,7 @@ fn spl_run_on_descriptors_gives_the_numbers_of_the_images_that_made_them() {
         .into_iter()
         .filter(|(label, _)| label != "SeqSLAM-SAD-pixels")
         .collect();
-    assert_eq!(want.len(), 15, "{want:?}");
+    assert_eq!(want.len(), 16, "{want:?}");
     assert_eq!(methods(&from_npy), want);
     assert_eq!(
         from_npy["evaluation"]["queries"],
