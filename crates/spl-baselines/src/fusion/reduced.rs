@@ -106,13 +106,10 @@ impl Reduced {
     }
 }
 
-/// Well-mixed pseudo-random values in `[0, 1)` (splitmix64): the fixed
-/// start of the subspace iteration.
+/// A fixed pseudo-random value in `[0, 1)` for index `i`: the first draw of
+/// the SplitMix64 stream seeded with `i` (MCN's generator).
 fn unit_noise(i: u64) -> f64 {
-    let mut z = i.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    crate::mcn::McnRng::new(i).unit()
 }
 
 /// Orthonormal columns spanning those of `y` (modified Gram–Schmidt, twice
